@@ -1,0 +1,206 @@
+"""The ``intrinsym`` command line.
+
+Exit status: 0 success, 2 bad input or usage (one line on stderr, no
+traceback, no output file), 1 internal error, 130 interrupted.
+"""
+
+from __future__ import annotations
+
+import argparse
+import logging
+import os
+import sys
+import tempfile
+from pathlib import Path
+
+from . import __version__
+from ._log import logger, set_progress
+from .errors import InputError
+
+
+class _Parser(argparse.ArgumentParser):
+    """argparse, but usage errors are one line plus a hint, with status 2."""
+
+    def error(self, message):  # noqa: D401 - argparse API
+        self.exit(2, f"{self.prog}: error: {message} (see {self.prog} --help)\n")
+
+
+def _positive_int(text: str) -> int:
+    try:
+        value = int(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected an integer, got {text!r}") from None
+    return value
+
+
+def _common() -> argparse.ArgumentParser:
+    p = argparse.ArgumentParser(add_help=False)
+    p.add_argument("-q", "--quiet", action="store_true", default=argparse.SUPPRESS,
+                   help="no progress bars, no summary; errors only")
+    p.add_argument("-v", "--verbose", action="count", default=argparse.SUPPRESS,
+                   help="more diagnostics (-vv: debug); internal errors show a traceback")
+    return p
+
+
+def build_parser() -> argparse.ArgumentParser:
+    common = _common()
+    parser = _Parser(
+        prog="intrinsym",
+        description="Multi-scale partial intrinsic symmetry detection (Xu et al. 2012) "
+                    "for 2D silhouettes and polygons and 3D triangle meshes.",
+        parents=[common],
+    )
+    parser.add_argument("--version", action="version", version=f"intrinsym {__version__}")
+    sub = parser.add_subparsers(dest="command", metavar="COMMAND", parser_class=_Parser)
+
+    d = sub.add_parser(
+        "distances", parents=[common],
+        help="sample a shape and write its intrinsic distance matrix (NPZ)",
+        description="Sample INPUT uniformly and write the samples and their n x n intrinsic "
+                    "distance matrix (inner distance in 2D, geodesic in 3D) to an NPZ file.",
+    )
+    d.add_argument("input", metavar="INPUT",
+                   help="mesh (.obj .off .ply .stl), silhouette image (.png .gif .bmp) "
+                        "or polygon (.json .csv)")
+    d.add_argument("--samples", "-n", type=_positive_int, default=None, metavar="N",
+                   help="number of samples (default: 500 for 2D, 3000 for 3D, as in the paper)")
+    d.add_argument("--out", "-o", required=True, metavar="FILE.npz", help="output file")
+    d.add_argument("--seed", type=_positive_int, default=0, help="random seed (default 0)")
+    d.add_argument("--method", choices=("auto", "fmm", "exact", "heat"), default="auto",
+                   help="3D geodesic method (default auto = fmm; exact = MMP, the paper's)")
+    d.add_argument("--workers", type=_positive_int, default=None, metavar="W",
+                   help="cores to use (default: all)")
+    d.add_argument("--no-cache", action="store_true",
+                   help="neither read nor write the distance cache")
+    d.add_argument("--cache-dir", default=None, help="distance cache folder")
+    d.add_argument("--largest-blob", action="store_true",
+                   help="images with several foreground blobs: keep the largest")
+
+    i = sub.add_parser("info", parents=[common], help="describe a shape file (size, topology)")
+    i.add_argument("input", metavar="INPUT")
+    i.add_argument("--largest-blob", action="store_true")
+    return parser
+
+
+def _configure_logging(verbosity: int, quiet: bool) -> None:
+    level = logging.WARNING
+    if quiet:
+        level = logging.ERROR
+    elif verbosity >= 2:
+        level = logging.DEBUG
+    elif verbosity == 1:
+        level = logging.INFO
+    handler = logging.StreamHandler(sys.stderr)
+    handler.setFormatter(logging.Formatter("intrinsym: %(message)s"))
+    logger.handlers[:] = [handler]
+    logger.setLevel(level)
+
+
+def _check_output_path(out: str, suffix: str) -> Path:
+    path = Path(out)
+    if path.suffix.lower() != suffix:
+        raise InputError(f"output file must end in {suffix}, got {out!r}")
+    parent = path.parent if str(path.parent) else Path(".")
+    if not parent.is_dir():
+        raise InputError(f"output folder {str(parent)!r} does not exist")
+    if not os.access(parent, os.W_OK):
+        raise InputError(f"output folder {str(parent)!r} is not writable")
+    if path.is_dir():
+        raise InputError(f"output {out!r} is a folder, expected a file name")
+    return path
+
+
+def _write_npz_atomic(path: Path, arrays: dict) -> None:
+    import numpy as np
+
+    fd, tmp = tempfile.mkstemp(dir=path.parent if str(path.parent) else ".", prefix=f".{path.name}.",
+                               suffix=".tmp")
+    try:
+        with os.fdopen(fd, "wb") as fh:
+            np.savez_compressed(fh, **arrays)
+        os.replace(tmp, path)
+    except BaseException:
+        if os.path.exists(tmp):
+            os.unlink(tmp)
+        raise
+
+
+def _cmd_distances(args) -> int:
+    import numpy as np
+
+    from .distances import intrinsic_distances
+    from .sampling import sample_shape
+    from .shapes import load_shape
+
+    out = _check_output_path(args.out, ".npz")
+    if args.workers is not None and args.workers < 1:
+        raise InputError(f"--workers must be at least 1, got {args.workers}")
+    if args.seed < 0:
+        raise InputError(f"--seed must be non-negative, got {args.seed}")
+    shape = load_shape(args.input, largest_blob=args.largest_blob)
+    if args.method not in ("auto",) and shape.kind != "mesh":
+        raise InputError(f"--method {args.method} applies to meshes; {args.input} is a 2D region "
+                         "(its inner distance is always exact)")
+    n = args.samples if args.samples is not None else (3000 if shape.kind == "mesh" else 500)
+    samples = sample_shape(shape, n, rng=args.seed)
+    dist = intrinsic_distances(shape, samples, method=args.method, workers=args.workers,
+                               cache=not args.no_cache, cache_dir=args.cache_dir)
+    arrays = {
+        "positions": np.asarray(samples.positions),
+        "distances": np.asarray(dist.matrix),
+        "diameter": np.float64(dist.diameter),
+        "spacing": np.float64(samples.spacing),
+        "method": np.str_(dist.method),
+        "kind": np.str_(shape.kind),
+        "source": np.str_(str(args.input)),
+        "seed": np.int64(args.seed),
+    }
+    if samples.face is not None:
+        arrays.update(face=np.asarray(samples.face), barycentric=np.asarray(samples.barycentric),
+                      vertex=np.asarray(samples.vertex))
+    _write_npz_atomic(out, arrays)
+    if not args.quiet:
+        how = "from cache" if dist.from_cache else f"in {dist.seconds:.1f} s"
+        print(f"wrote {out}: {len(samples)} samples of {shape.kind} {args.input}, "
+              f"{dist.method} distances {how}, L_X = {dist.diameter:.6g}")
+    return 0
+
+
+def _cmd_info(args) -> int:
+    import json
+
+    from .shapes import load_shape
+
+    shape = load_shape(args.input, largest_blob=args.largest_blob)
+    print(json.dumps(shape.describe(), indent=2))
+    return 0
+
+
+def main(argv: list[str] | None = None) -> int:
+    parser = build_parser()
+    args = parser.parse_args(argv)
+    args.quiet = getattr(args, "quiet", False)
+    args.verbose = getattr(args, "verbose", 0) or 0
+    _configure_logging(args.verbose, args.quiet)
+    set_progress(not args.quiet)
+    if args.command is None:
+        parser.print_help(sys.stderr)
+        return 2
+    handler = {"distances": _cmd_distances, "info": _cmd_info}[args.command]
+    try:
+        return handler(args)
+    except InputError as exc:
+        print(f"intrinsym: error: {exc}", file=sys.stderr)
+        return 2
+    except KeyboardInterrupt:
+        print("intrinsym: interrupted; no output written", file=sys.stderr)
+        return 130
+    except MemoryError:
+        print("intrinsym: error: out of memory; try fewer samples", file=sys.stderr)
+        return 1
+    except Exception as exc:  # noqa: BLE001 - the last line of defence
+        if args.verbose:
+            raise
+        print(f"intrinsym: internal error: {type(exc).__name__}: {exc} "
+              "(rerun with --verbose for the traceback)", file=sys.stderr)
+        return 1

@@ -1,0 +1,136 @@
+"""Stage 3 of the pipeline: intrinsic distances between samples (paper, Sec. 3).
+
+2D regions: the inner distance (shortest path inside the region, Ling & Jacobs
+2007), exact for polygons. Meshes: geodesic distance, by exact MMP or by a
+fast method (see :mod:`.geodesic3d`). The result is an n x n symmetric
+matrix with zero diagonal, finite everywhere, plus ``L_X``, the largest
+distance between samples (Sec. 5).
+"""
+
+from __future__ import annotations
+
+import time
+from dataclasses import dataclass
+
+import numpy as np
+
+from .._log import logger, progress
+from ..errors import InputError
+from . import cache as _cache
+from .geodesic3d import METHODS as METHODS_3D
+from .geodesic3d import SYMMETRISE, GeodesicSolver
+
+__all__ = ["DistanceMatrix", "GeodesicSolver", "METHODS_3D", "intrinsic_distances", "make_solver"]
+
+DEFAULT_METHOD_3D = "fmm"
+
+#: rows computed per call to a solver: small enough for a smooth progress bar
+ROW_CHUNK = 64
+
+
+@dataclass(frozen=True, eq=False)
+class DistanceMatrix:
+    """Intrinsic distances between the samples of a shape.
+
+    Attributes
+    ----------
+    matrix : (n, n) float64, symmetric, zero diagonal, finite.
+    method : ``"inner"`` (2D) or the 3D method used.
+    diameter : ``L_X = max matrix``, the geodesic diameter of the sample set.
+    seconds : wall time spent computing (0 if it came from the cache).
+    from_cache : whether the matrix was read from the on-disk cache.
+    """
+
+    matrix: np.ndarray
+    method: str
+    diameter: float
+    seconds: float
+    from_cache: bool = False
+
+    def __post_init__(self) -> None:
+        self.matrix.setflags(write=False)
+
+
+def make_solver(shape, samples, method: str | None = None, *, workers: int | None = None):
+    """The distance solver for ``shape`` (precomputation done once); see ``rows``."""
+    if shape.kind == "region2d":
+        if method not in (None, "auto", "inner", "exact"):
+            raise InputError(f"2D regions use the exact inner distance; method {method!r} does not apply")
+        from .inner2d import InnerDistanceSolver
+
+        return InnerDistanceSolver(shape, samples.positions)
+    if shape.kind == "mesh":
+        m = DEFAULT_METHOD_3D if method in (None, "auto") else method
+        return GeodesicSolver(shape, samples, m, workers=workers)
+    raise InputError(f"no distance for shapes of kind {shape.kind!r}")
+
+
+def _finish(rows: np.ndarray, how: str) -> np.ndarray:
+    """Symmetrise, repair and check a full row matrix."""
+    D = np.array(rows, dtype=np.float64)
+    if how == "mean":
+        D = 0.5 * (D + D.T)
+        # a one-sided inf (a source the front never left) must not poison the mean
+        bad = ~np.isfinite(D)
+        if bad.any():
+            D[bad] = np.minimum(rows, rows.T)[bad]
+    else:
+        # Kirsanov's code sometimes leaves a vertex unreached (inf); the other
+        # direction reaches it (NOTES.md), hence the entrywise minimum
+        D = np.minimum(D, D.T)
+    np.fill_diagonal(D, 0.0)
+    if not np.isfinite(D).all():
+        i, j = np.argwhere(~np.isfinite(D))[0]
+        raise InputError(
+            f"samples {i} and {j} are not connected on the shape (distance is infinite); "
+            "the shape must be one connected piece"
+        )
+    return D
+
+
+def intrinsic_distances(shape, samples, *, method: str | None = None, workers: int | None = None,
+                        cache: bool = True, cache_dir=None) -> DistanceMatrix:
+    """All-pairs intrinsic distances between ``samples`` of ``shape``.
+
+    Parameters
+    ----------
+    shape : a Mesh or Region2D.
+    samples : its :class:`~intrinsym.sampling.Samples`.
+    method : 3D only: ``"fmm"`` (default), ``"exact"``, ``"heat"``.
+    workers : cores to use (default: all).
+    cache : read and write the on-disk cache (see :mod:`.cache`).
+    cache_dir : cache folder (default :func:`~.cache.default_cache_dir`).
+    """
+    if shape.kind == "mesh":
+        name = DEFAULT_METHOD_3D if method in (None, "auto") else method
+        if name not in METHODS_3D:
+            raise InputError(f"unknown 3D distance method {name!r}; expected one of {', '.join(METHODS_3D)}")
+        how = SYMMETRISE[name]
+    else:
+        name, how = "inner", "min"
+    directory = cache_dir if cache_dir is not None else _cache.default_cache_dir()
+    key = _cache.cache_key(shape.content_hash(), samples.content_hash(), {"method": name})
+    if cache:
+        hit = _cache.load(directory, key)
+        if hit is not None and hit.shape == (len(samples), len(samples)):
+            logger.info("distances read from cache %s", directory)
+            return DistanceMatrix(hit, name, float(hit.max()), 0.0, from_cache=True)
+    t0 = time.perf_counter()
+    solver = make_solver(shape, samples, name, workers=workers)
+    n = len(samples)
+    rows = np.empty((n, n))
+    try:
+        with progress(n, f"distances ({name})", unit="row") as bar:
+            for start in range(0, n, ROW_CHUNK):
+                idx = np.arange(start, min(n, start + ROW_CHUNK))
+                rows[idx] = solver.rows(idx)
+                bar.update(len(idx))
+    finally:
+        close = getattr(solver, "close", None)
+        if close is not None:
+            close()
+    D = _finish(rows, how)
+    seconds = time.perf_counter() - t0
+    if cache:
+        _cache.store(directory, key, D)
+    return DistanceMatrix(D, name, float(D.max()), seconds)

@@ -1,0 +1,1062 @@
+"""Triangle meshes: the 3D shape kind.
+
+A :class:`Mesh` is an indexed triangle mesh, held exactly as the input gave
+it. The loaders (:func:`load_mesh`) keep the file's vertices as they are:
+
+- no vertex is merged, split or reordered, and unreferenced vertices are kept
+  (they are reported by :meth:`Mesh.topology`, and never sampled);
+- polygons with more than three corners are *fan-triangulated*: the polygon
+  ``(p0, p1, ..., pk)`` becomes the triangles ``(p0, p1, p2), (p0, p2, p3),
+  ..., (p0, pk-1, pk)``, in the file's face order (exact for convex polygons,
+  which is what mesh files hold in practice);
+- the one exception is STL, which stores a triangle soup (every triangle has
+  its own three corners): there, and only there, corners with *bit-identical*
+  coordinates are merged into one vertex, numbered in order of first
+  appearance, so that the surface is connected at all.
+
+OFF and OBJ are read by small parsers of our own (trimesh's OBJ reader splits
+vertices that carry several normals or texture coordinates, which would cut
+the surface apart). Binary PLY goes through :mod:`trimesh.exchange.ply`, with
+the counts checked against the header; ASCII PLY is parsed here (trimesh's
+ASCII reader silently accepts truncated files).
+
+Every problem with the input raises :class:`~intrinsym.errors.InputError` with
+a one-line message naming the file and what was wrong.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import hashlib
+import io
+import logging
+import os
+import re
+import warnings
+from dataclasses import dataclass, field
+from functools import cached_property
+from itertools import chain
+from pathlib import Path
+from typing import Any, ClassVar
+
+import numpy as np
+
+from ..constants import ZERO_LENGTH_RTOL
+from ..errors import InputError
+
+__all__ = ["Mesh", "MeshTopology", "load_mesh"]
+
+logger = logging.getLogger("intrinsym")
+
+#: Smallest barycentric coordinate of a point drawn by :meth:`Mesh.uniform_points`.
+BARYCENTRIC_MIN = 1e-6
+
+
+# ----------------------------------------------------------------------------
+# topology
+# ----------------------------------------------------------------------------
+
+
+@dataclass(frozen=True)
+class MeshTopology:
+    """Combinatorial facts about a mesh, as counts.
+
+    Attributes
+    ----------
+    n_vertices, n_faces : sizes of the arrays (unreferenced vertices included).
+    n_components : connected components of the faces, two faces being
+        connected when they share a vertex. Unreferenced vertices are not
+        components.
+    n_unreferenced_vertices : vertices no face uses.
+    n_edges : distinct undirected edges (a face that repeats a vertex index
+        contributes no edge between the repeated corners).
+    n_boundary_edges : edges used by exactly one face.
+    n_boundary_loops : connected chains of boundary edges, after splitting each
+        vertex into its fans (so two triangles touching at one corner have two
+        loops, not one figure-eight).
+    n_nonmanifold_edges : edges used by more than two faces.
+    n_nonmanifold_vertices : vertices whose incident faces do not form a single
+        fan connected through edges incident to the vertex.
+    n_degenerate_faces : faces that repeat a vertex index or have zero area
+        (area <= ZERO_LENGTH_RTOL * extent**2).
+    euler_characteristic : V - E + F with V the *referenced* vertices.
+    is_closed : no boundary edge.
+    is_manifold : no non-manifold edge and no non-manifold vertex.
+    """
+
+    n_vertices: int
+    n_faces: int
+    n_components: int
+    n_unreferenced_vertices: int
+    n_edges: int
+    n_boundary_edges: int
+    n_boundary_loops: int
+    n_nonmanifold_edges: int
+    n_nonmanifold_vertices: int
+    n_degenerate_faces: int
+    euler_characteristic: int
+    is_closed: bool
+    is_manifold: bool
+
+    def as_dict(self) -> dict[str, int | bool]:
+        """The fields as a JSON-ready dict of plain ints and bools."""
+        return {
+            f.name: (bool(v) if isinstance(v, (bool, np.bool_)) else int(v))
+            for f in dataclasses.fields(self)
+            for v in [getattr(self, f.name)]
+        }
+
+    def summary(self) -> str:
+        """One line, e.g. ``1000 vertices, 1996 faces, 1 component, closed, manifold, chi=2``."""
+
+        def count(n: int, one: str, many: str | None = None) -> str:
+            return f"{n} {one if n == 1 else (many or one + 's')}"
+
+        parts = [
+            count(self.n_vertices, "vertex", "vertices"),
+            count(self.n_faces, "face"),
+            count(self.n_components, "component"),
+        ]
+        if self.is_closed:
+            parts.append("closed")
+        else:
+            parts.append(
+                f"open ({count(self.n_boundary_edges, 'boundary edge')} in "
+                f"{count(self.n_boundary_loops, 'loop')})"
+            )
+        if self.is_manifold:
+            parts.append("manifold")
+        else:
+            parts.append(
+                f"non-manifold ({count(self.n_nonmanifold_edges, 'edge')}, "
+                f"{count(self.n_nonmanifold_vertices, 'vertex', 'vertices')})"
+            )
+        parts.append(f"chi={self.euler_characteristic}")
+        if self.n_unreferenced_vertices:
+            parts.append(count(self.n_unreferenced_vertices, "unreferenced vertex", "unreferenced vertices"))
+        if self.n_degenerate_faces:
+            parts.append(count(self.n_degenerate_faces, "degenerate face"))
+        return ", ".join(parts)
+
+
+@dataclass(frozen=True)
+class _TopologyData:
+    """Arrays behind :class:`MeshTopology` (kept for the index queries)."""
+
+    topology: MeshTopology
+    boundary_edges: np.ndarray  # (B, 2) int64, sorted vertex pairs
+    nonmanifold_edges: np.ndarray  # (N, 2) int64
+    nonmanifold_vertices: np.ndarray  # (K,) int64
+    face_component: np.ndarray  # (F,) int64, labels 0..n_components-1
+
+
+def _connected_components(n: int, a: np.ndarray, b: np.ndarray) -> tuple[int, np.ndarray]:
+    from scipy.sparse import coo_matrix
+    from scipy.sparse.csgraph import connected_components
+
+    g = coo_matrix((np.ones(len(a), dtype=np.int8), (a, b)), shape=(n, n)).tocsr()
+    return connected_components(g, directed=False)
+
+
+def _compute_topology(vertices: np.ndarray, faces: np.ndarray, degenerate: np.ndarray) -> _TopologyData:
+    nv, nf = len(vertices), len(faces)
+    corner_v = faces.ravel()
+    corner_f = np.repeat(np.arange(nf, dtype=np.int64), 3)
+    referenced = np.zeros(nv, dtype=bool)
+    referenced[corner_v] = True
+    n_ref = int(referenced.sum())
+
+    # face sides as undirected edges, without the sides between repeated corners
+    sa = faces.ravel()
+    sb = faces[:, [1, 2, 0]].ravel()
+    lo, hi = np.minimum(sa, sb), np.maximum(sa, sb)
+    keep = lo != hi
+    lo, hi, sf = lo[keep], hi[keep], corner_f[keep]
+    key = lo * nv + hi
+    order = np.lexsort((sf, key))
+    key, lo, hi, sf = key[order], lo[order], hi[order], sf[order]
+    # one (edge, face) pair per face, even if a degenerate face uses an edge twice
+    first = np.ones(len(key), dtype=bool)
+    first[1:] = (key[1:] != key[:-1]) | (sf[1:] != sf[:-1])
+    key, lo, hi, sf = key[first], lo[first], hi[first], sf[first]
+    new_edge = np.ones(len(key), dtype=bool)
+    new_edge[1:] = key[1:] != key[:-1]
+    edge_start = np.flatnonzero(new_edge)
+    edge_count = np.diff(np.append(edge_start, len(key)))
+    n_edges = len(edge_start)
+
+    is_boundary = edge_count == 1
+    is_nonmanifold = edge_count > 2
+    boundary_edges = np.stack([lo[edge_start[is_boundary]], hi[edge_start[is_boundary]]], axis=1)
+    nonmanifold_edges = np.stack(
+        [lo[edge_start[is_nonmanifold]], hi[edge_start[is_nonmanifold]]], axis=1
+    )
+
+    # components of faces through shared vertices
+    n_lab, vlabel = _connected_components(nv, lo, hi)
+    ref_labels, face_component = np.unique(vlabel[faces[:, 0]], return_inverse=True)
+    n_components = len(ref_labels)
+
+    # vertex fans: nodes are (vertex, face) incidences, joined when two faces
+    # share an edge incident to the vertex
+    ckey = np.unique(corner_v * nf + corner_f)
+
+    def node(v: np.ndarray, f: np.ndarray) -> np.ndarray:
+        return np.searchsorted(ckey, v * nf + f)
+
+    same = ~new_edge[1:]  # pair i and i+1 belong to the same edge
+    i0 = np.flatnonzero(same)
+    i1 = i0 + 1
+    a = np.concatenate([node(lo[i0], sf[i0]), node(hi[i0], sf[i0])])
+    b = np.concatenate([node(lo[i1], sf[i1]), node(hi[i1], sf[i1])])
+    n_fans, fan = _connected_components(len(ckey), a, b)
+    fan_vertex = np.zeros(n_fans, dtype=np.int64)
+    fan_vertex[fan] = ckey // nf
+    fans_per_vertex = np.bincount(fan_vertex, minlength=nv)
+    nonmanifold_vertices = np.flatnonzero(fans_per_vertex > 1).astype(np.int64)
+
+    # boundary loops: boundary edges joined at the fans of their endpoints
+    bi = edge_start[is_boundary]
+    if len(bi):
+        fa = fan[node(lo[bi], sf[bi])]
+        fb = fan[node(hi[bi], sf[bi])]
+        _, loop = _connected_components(n_fans, fa, fb)
+        n_loops = len(np.unique(loop[fa]))
+    else:
+        n_loops = 0
+
+    n_nm_e = int(is_nonmanifold.sum())
+    topo = MeshTopology(
+        n_vertices=int(nv),
+        n_faces=int(nf),
+        n_components=int(n_components),
+        n_unreferenced_vertices=int(nv - n_ref),
+        n_edges=int(n_edges),
+        n_boundary_edges=int(is_boundary.sum()),
+        n_boundary_loops=int(n_loops),
+        n_nonmanifold_edges=n_nm_e,
+        n_nonmanifold_vertices=int(len(nonmanifold_vertices)),
+        n_degenerate_faces=int(degenerate.sum()),
+        euler_characteristic=int(n_ref - n_edges + nf),
+        is_closed=bool(not is_boundary.any()),
+        is_manifold=bool(n_nm_e == 0 and len(nonmanifold_vertices) == 0),
+    )
+    for arr in (boundary_edges, nonmanifold_edges, nonmanifold_vertices, face_component):
+        arr.setflags(write=False)
+    return _TopologyData(
+        topology=topo,
+        boundary_edges=boundary_edges.astype(np.int64, copy=False),
+        nonmanifold_edges=nonmanifold_edges.astype(np.int64, copy=False),
+        nonmanifold_vertices=nonmanifold_vertices,
+        face_component=face_component.astype(np.int64, copy=False),
+    )
+
+
+# ----------------------------------------------------------------------------
+# the mesh
+# ----------------------------------------------------------------------------
+
+
+def _face_areas(vertices: np.ndarray, faces: np.ndarray) -> np.ndarray:
+    p0 = vertices[faces[:, 0]]
+    cross = np.cross(vertices[faces[:, 1]] - p0, vertices[faces[:, 2]] - p0)
+    return 0.5 * np.sqrt(np.einsum("ij,ij->i", cross, cross))
+
+
+def _readonly(a: np.ndarray) -> np.ndarray:
+    a.setflags(write=False)
+    return a
+
+
+@dataclass(frozen=True, eq=False)
+class Mesh:
+    """An indexed triangle mesh (the paper's "3D shape").
+
+    Build one with :meth:`from_arrays` (which validates) or :func:`load_mesh`.
+    The arrays are read-only; derived quantities (areas, topology) are
+    computed once and cached on the instance.
+
+    Attributes
+    ----------
+    vertices : (V, 3) float64, read-only.
+    faces : (F, 3) int64 vertex indices, read-only.
+    source : where the mesh came from (a path), or None.
+    """
+
+    vertices: np.ndarray
+    faces: np.ndarray
+    source: str | None = None
+
+    kind: ClassVar[str] = "mesh"
+    dim: ClassVar[int] = 3
+
+    def __post_init__(self) -> None:
+        # O(1) structural checks only; the full validation is in from_arrays.
+        v, f = self.vertices, self.faces
+        ok = (
+            isinstance(v, np.ndarray)
+            and isinstance(f, np.ndarray)
+            and v.dtype == np.float64
+            and f.dtype == np.int64
+            and v.ndim == 2
+            and v.shape[1] == 3
+            and f.ndim == 2
+            and f.shape[1] == 3
+            and not v.flags.writeable
+            and not f.flags.writeable
+        )
+        if not ok:
+            raise InputError(
+                "Mesh(...) expects read-only (V, 3) float64 vertices and (F, 3) int64 faces; "
+                "build meshes with Mesh.from_arrays(vertices, faces)"
+            )
+
+    # -- construction ---------------------------------------------------------
+
+    @classmethod
+    def from_arrays(cls, vertices: Any, faces: Any, *, source: str | None = None) -> "Mesh":
+        """Validate ``vertices`` (V, 3) and triangle ``faces`` (F, 3) and build a mesh.
+
+        The arrays are copied. Raises :class:`InputError` (one line: what was
+        expected, what came) for: wrong shapes, non-numeric or non-finite
+        coordinates, no faces, non-integer, negative or out-of-range vertex
+        indices, and a mesh of zero total area. Faces that repeat a vertex or
+        have zero area on their own are accepted and counted by
+        :meth:`topology`.
+        """
+        if source is not None and not isinstance(source, str):
+            raise InputError(f"source must be a string or None, got {type(source).__name__}")
+        try:
+            v = np.array(vertices, dtype=np.float64, order="C", copy=True)
+        except (TypeError, ValueError) as e:
+            raise InputError(
+                f"vertices must be a (V, 3) array of numbers, got something not convertible to "
+                f"a numeric array ({_one_line(e)})"
+            ) from None
+        if v.ndim != 2 or v.shape[1] != 3:
+            raise InputError(f"vertices must be a (V, 3) array of coordinates, got shape {v.shape}")
+        if len(v) == 0:
+            raise InputError("vertices must be a (V, 3) array with V >= 1, got no vertices")
+        finite = np.isfinite(v).all(axis=1)
+        if not finite.all():
+            i = int(np.argmin(finite))
+            raise InputError(
+                f"vertex {i} has a non-finite coordinate {v[i].tolist()}; expected finite numbers"
+            )
+
+        try:
+            f_in = np.asarray(faces)
+        except (TypeError, ValueError) as e:
+            raise InputError(f"faces must be a (F, 3) array of vertex indices ({e})") from None
+        if f_in.size == 0:
+            raise InputError(f"mesh has no faces (faces has shape {f_in.shape}); expected at least one triangle")
+        if f_in.ndim != 2 or f_in.shape[1] != 3:
+            raise InputError(
+                f"faces must be a (F, 3) array of triangle vertex indices, got shape {f_in.shape} "
+                "(polygons with more corners are triangulated by the loaders, not here)"
+            )
+        if f_in.dtype.kind in "iu":
+            if f_in.dtype.kind == "u" and f_in.max() > np.iinfo(np.int64).max:
+                raise InputError(f"faces index vertex {int(f_in.max())} but the mesh has {len(v)} vertices")
+            f = np.array(f_in, dtype=np.int64, order="C", copy=True)
+        elif f_in.dtype.kind == "f":
+            if not np.isfinite(f_in).all() or not (f_in == np.round(f_in)).all():
+                bad = f_in[~(np.isfinite(f_in) & (f_in == np.round(f_in)))][0]
+                raise InputError(f"faces must hold integer vertex indices, got {bad!r}")
+            f = np.array(f_in, dtype=np.int64, order="C", copy=True)
+        else:
+            raise InputError(f"faces must hold integer vertex indices, got dtype {f_in.dtype}")
+        fmin = int(f.min())
+        if fmin < 0:
+            fi = int(np.flatnonzero((f < 0).any(axis=1))[0])
+            raise InputError(
+                f"faces index vertex {fmin} (first in face {fi}); vertex indices must be >= 0"
+            )
+        fmax = int(f.max())
+        if fmax >= len(v):
+            raise InputError(
+                f"faces index vertex {fmax} but the mesh has {len(v)} vertices "
+                f"(valid indices are 0..{len(v) - 1})"
+            )
+
+        areas = _face_areas(v, f)
+        referenced = np.zeros(len(v), dtype=bool)
+        referenced[f.ravel()] = True
+        rv = v[referenced]
+        lo, hi = rv.min(axis=0), rv.max(axis=0)
+        extent = float(np.linalg.norm(hi - lo))
+        total = float(areas.sum())
+        tol = ZERO_LENGTH_RTOL * extent**2
+        if total <= tol:
+            raise InputError(
+                f"mesh has zero area (total {total:.3g} for a bounding-box diagonal of {extent:.3g}); "
+                "expected a surface, got degenerate faces (e.g. collinear vertices)"
+            )
+        repeated = (f[:, 0] == f[:, 1]) | (f[:, 1] == f[:, 2]) | (f[:, 2] == f[:, 0])
+        degenerate = repeated | (areas <= tol)
+        if degenerate.all():
+            raise InputError(
+                f"all {len(f)} faces are degenerate (zero area or a repeated vertex); expected a surface"
+            )
+
+        mesh = cls(_readonly(v), _readonly(f), source)
+        # seed the caches with what validation already computed
+        d = mesh.__dict__
+        d["face_areas"] = _readonly(areas)
+        d["area"] = total
+        d["extent"] = extent
+        d["_bbox"] = (_readonly(lo), _readonly(hi))
+        d["_referenced"] = _readonly(referenced)
+        d["_degenerate"] = _readonly(degenerate)
+        return mesh
+
+    # -- geometry ---------------------------------------------------------------
+
+    @cached_property
+    def face_areas(self) -> np.ndarray:
+        """(F,) float64 triangle areas (read-only)."""
+        return _readonly(_face_areas(self.vertices, self.faces))
+
+    @cached_property
+    def area(self) -> float:
+        """Total surface area."""
+        return float(self.face_areas.sum())
+
+    @cached_property
+    def _referenced(self) -> np.ndarray:
+        r = np.zeros(len(self.vertices), dtype=bool)
+        r[self.faces.ravel()] = True
+        return _readonly(r)
+
+    @cached_property
+    def _bbox(self) -> tuple[np.ndarray, np.ndarray]:
+        rv = self.vertices[self._referenced]
+        return _readonly(rv.min(axis=0)), _readonly(rv.max(axis=0))
+
+    @cached_property
+    def extent(self) -> float:
+        """Bounding-box diagonal of the referenced vertices (the surface's size)."""
+        lo, hi = self._bbox
+        return float(np.linalg.norm(hi - lo))
+
+    @cached_property
+    def _degenerate(self) -> np.ndarray:
+        f = self.faces
+        repeated = (f[:, 0] == f[:, 1]) | (f[:, 1] == f[:, 2]) | (f[:, 2] == f[:, 0])
+        return _readonly(repeated | (self.face_areas <= ZERO_LENGTH_RTOL * self.extent**2))
+
+    @property
+    def n_vertices(self) -> int:
+        return int(len(self.vertices))
+
+    @property
+    def n_faces(self) -> int:
+        return int(len(self.faces))
+
+    # -- topology ---------------------------------------------------------------
+
+    @cached_property
+    def _topology_data(self) -> _TopologyData:
+        return _compute_topology(self.vertices, self.faces, self._degenerate)
+
+    def topology(self) -> MeshTopology:
+        """Counts of components, boundary, non-manifold elements (computed once)."""
+        return self._topology_data.topology
+
+    def boundary_edges(self) -> np.ndarray:
+        """(B, 2) int64 vertex pairs (smaller index first) of the edges used by one face."""
+        return self._topology_data.boundary_edges
+
+    def nonmanifold_edges(self) -> np.ndarray:
+        """(N, 2) int64 vertex pairs of the edges used by more than two faces."""
+        return self._topology_data.nonmanifold_edges
+
+    def nonmanifold_vertices(self) -> np.ndarray:
+        """(K,) int64 indices of the vertices whose faces form more than one fan."""
+        return self._topology_data.nonmanifold_vertices
+
+    def face_components(self) -> np.ndarray:
+        """(F,) int64 connected-component label of each face (0 .. n_components-1)."""
+        return self._topology_data.face_component
+
+    # -- sampling ---------------------------------------------------------------
+
+    def uniform_points(
+        self, m: int, rng: np.random.Generator
+    ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """Draw ``m`` points i.i.d. uniformly over the surface area.
+
+        A face is chosen with probability proportional to its area, then a
+        uniform point in it via the square-root trick
+        (``b = (1 - sqrt(r1), sqrt(r1) (1 - r2), sqrt(r1) r2)``). The
+        barycentric coordinates are mapped affinely to ``eps + (1 - 3 eps) b``
+        with ``eps = 1e-6``: still uniform (over a triangle shrunk by a
+        negligible margin), every coordinate >= 1e-6, so a point never lies
+        exactly on an edge or a vertex.
+
+        Returns
+        -------
+        points : (m, 3) float64.
+        face : (m,) int64 index of the face holding each point.
+        barycentric : (m, 3) float64, rows summing to 1, weights of the face's corners.
+        """
+        if isinstance(m, (bool, np.bool_)) or not isinstance(m, (int, np.integer)) or m < 0:
+            raise InputError(f"m must be a non-negative integer, got {m!r}")
+        if not isinstance(rng, np.random.Generator):
+            raise InputError(f"rng must be a numpy.random.Generator, got {type(rng).__name__}")
+        m = int(m)
+        cdf = np.cumsum(self.face_areas)
+        cdf /= cdf[-1]
+        u = rng.random(m)
+        face = np.minimum(np.searchsorted(cdf, u, side="right"), len(cdf) - 1).astype(np.int64)
+        r = rng.random((m, 2))
+        s = np.sqrt(r[:, 0])
+        bary = np.stack([1.0 - s, s * (1.0 - r[:, 1]), s * r[:, 1]], axis=1)
+        eps = BARYCENTRIC_MIN
+        bary = eps + (1.0 - 3.0 * eps) * bary
+        corners = self.vertices[self.faces[face]]  # (m, 3, 3)
+        points = np.einsum("mk,mkd->md", bary, corners)
+        return points, face, bary
+
+    def sample_capacity(self) -> int:
+        """Most samples worth drawing: the number of referenced vertices.
+
+        The mesh is piecewise flat, so its geometry (and its intrinsic
+        distances, computed on the vertex graph) is known only at the
+        vertices; more samples than vertices carry no extra information.
+        """
+        return int(self._referenced.sum())
+
+    def nearest_vertex(self, face: Any, barycentric: Any) -> np.ndarray:
+        """(m,) int64: the corner of ``face`` closest (Euclidean) to each point.
+
+        The corner with the largest barycentric coordinate is not always the
+        nearest one (in obtuse or elongated triangles), so the point is
+        rebuilt and its distance to the three corners compared.
+        """
+        f = np.asarray(face)
+        b = np.asarray(barycentric, dtype=np.float64)
+        if f.ndim != 1 or f.dtype.kind not in "iu":
+            raise InputError(f"face must be a 1-D integer array, got shape {f.shape} dtype {f.dtype}")
+        if b.shape != (len(f), 3):
+            raise InputError(f"barycentric must have shape ({len(f)}, 3), got {b.shape}")
+        if len(f) and (f.min() < 0 or f.max() >= len(self.faces)):
+            bad = int(f.min() if f.min() < 0 else f.max())
+            raise InputError(f"face index {bad} out of range; the mesh has {len(self.faces)} faces")
+        tri = self.faces[f]  # (m, 3)
+        corners = self.vertices[tri]  # (m, 3, 3)
+        p = np.einsum("mk,mkd->md", b, corners)
+        d2 = ((corners - p[:, None, :]) ** 2).sum(axis=2)
+        k = np.argmin(d2, axis=1)
+        return tri[np.arange(len(f)), k].astype(np.int64)
+
+    # -- identity and description --------------------------------------------------
+
+    def content_hash(self) -> str:
+        """sha256 hex digest of the vertices (float64 bytes) then the faces (int64 bytes)."""
+        h = hashlib.sha256()
+        h.update(np.ascontiguousarray(self.vertices, dtype="<f8").tobytes())
+        h.update(np.ascontiguousarray(self.faces, dtype="<i8").tobytes())
+        return h.hexdigest()
+
+    def describe(self) -> dict[str, Any]:
+        """A JSON-ready dict: kind, source, sizes, area, bounding box, topology."""
+        lo, hi = self._bbox
+        return {
+            "kind": self.kind,
+            "source": self.source,
+            "n_vertices": self.n_vertices,
+            "n_faces": self.n_faces,
+            "area": float(self.area),
+            "extent": float(self.extent),
+            "bbox": {"min": [float(x) for x in lo], "max": [float(x) for x in hi]},
+            "topology": self.topology().as_dict(),
+        }
+
+    def __repr__(self) -> str:
+        src = f", source={self.source!r}" if self.source else ""
+        return f"Mesh({self.n_vertices} vertices, {self.n_faces} faces{src})"
+
+
+# ----------------------------------------------------------------------------
+# loaders
+# ----------------------------------------------------------------------------
+
+
+def _fan_triangulate(counts: np.ndarray, flat: np.ndarray) -> np.ndarray:
+    """Fan-triangulate polygons given by corner ``counts`` (all >= 3) and concatenated indices."""
+    counts = np.asarray(counts, dtype=np.int64)
+    if len(counts) and (counts == 3).all():
+        return flat.reshape(-1, 3)
+    start = np.concatenate([[0], np.cumsum(counts)[:-1]])
+    ntri = counts - 2
+    poly = np.repeat(np.arange(len(counts)), ntri)
+    tri_start = np.concatenate([[0], np.cumsum(ntri)[:-1]])
+    local = np.arange(int(ntri.sum())) - np.repeat(tri_start, ntri) + 1
+    s = start[poly]
+    return np.stack([flat[s], flat[s + local], flat[s + local + 1]], axis=1)
+
+
+def _parse_polygon_lines(
+    tokens: list[list[str]], where: str, linenos: list[int], allow_extra: bool
+) -> tuple[np.ndarray, np.ndarray]:
+    """Parse ``n i1 ... in [extra]`` records into (counts, flat indices)."""
+    try:
+        counts = np.array([t[0] for t in tokens]).astype(np.int64)
+    except ValueError:
+        for t, ln in zip(tokens, linenos):
+            try:
+                int(t[0])
+            except ValueError:
+                raise InputError(f"{where}: line {ln}: cannot parse {t[0]!r} as a corner count") from None
+        raise
+    lens = np.fromiter(map(len, tokens), dtype=np.int64, count=len(tokens))
+    bad = (counts < 3) | (lens < counts + 1) | ((lens != counts + 1) if not allow_extra else False)
+    if np.any(bad):
+        i = int(np.flatnonzero(bad)[0])
+        c = int(counts[i])
+        if c < 3:
+            raise InputError(
+                f"{where}: line {linenos[i]}: face with {c} corners; expected at least 3"
+            )
+        raise InputError(
+            f"{where}: line {linenos[i]}: face record declares {c} corners but has "
+            f"{int(lens[i]) - 1} values"
+        )
+    if (counts == 3).all():
+        strs = list(chain.from_iterable(t[1:4] for t in tokens))
+    else:
+        strs = list(chain.from_iterable(t[1 : c + 1] for t, c in zip(tokens, counts.tolist())))
+    try:
+        flat = np.array(strs).astype(np.int64)
+    except ValueError:
+        for t, c, ln in zip(tokens, counts.tolist(), linenos):
+            for s in t[1 : c + 1]:
+                try:
+                    int(s)
+                except ValueError:
+                    raise InputError(f"{where}: line {ln}: cannot parse {s!r} as a vertex index") from None
+        raise
+    return counts, flat
+
+
+def _parse_float_rows(
+    tokens: list[list[str]], ncols: int, where: str, linenos: list[int], what: str
+) -> np.ndarray:
+    """The first ``ncols`` numbers of each token row as an (n, ncols) float64 array."""
+    lens = np.fromiter(map(len, tokens), dtype=np.int64, count=len(tokens))
+    if len(lens) and lens.min() < ncols:
+        i = int(np.argmin(lens >= ncols))
+        raise InputError(
+            f"{where}: line {linenos[i]}: {what} record has {int(lens[i])} values; expected {ncols}"
+        )
+    strs = list(chain.from_iterable(t[:ncols] for t in tokens))
+    try:
+        return np.array(strs, dtype=np.float64).reshape(-1, ncols)
+    except ValueError:
+        for t, ln in zip(tokens, linenos):
+            for s in t[:ncols]:
+                try:
+                    float(s)
+                except ValueError:
+                    raise InputError(f"{where}: line {ln}: cannot parse {s!r} as a number") from None
+        raise
+
+
+def _text_lines(data: bytes) -> list[str]:
+    return data.decode("utf-8", errors="replace").splitlines()
+
+
+_OFF_HEADER = re.compile(r"^(ST)?(C)?(N)?(4)?(n)?OFF$")
+
+
+def _read_off(path: Path, data: bytes) -> tuple[np.ndarray, np.ndarray, str]:
+    where = str(path)
+    lines = _text_lines(data)
+    if any("#" in ln for ln in lines):
+        lines = [ln.split("#", 1)[0] for ln in lines]
+    keep = [i for i, ln in enumerate(lines) if ln and not ln.isspace()]
+    if not keep:
+        raise InputError(f"{where}: OFF file has no data (only blank lines or comments)")
+    pos = 0
+    first = lines[keep[0]].split()
+    m = _OFF_HEADER.match(first[0])
+    if m:
+        if m.group(4) or m.group(5):
+            raise InputError(f"{where}: {first[0]} (4D or n-dimensional OFF) is not supported; expected 3D OFF")
+        rest = first[1:]
+        if rest and rest[0].upper() == "BINARY":
+            raise InputError(f"{where}: binary OFF is not supported; expected ASCII OFF")
+        pos = 1
+        if not rest:
+            if len(keep) < 2:
+                raise InputError(f"{where}: OFF header has no vertex/face counts")
+            rest = lines[keep[1]].split()
+            pos = 2
+    elif re.fullmatch(r"[+-]?\d+", first[0]):
+        rest = first  # no "OFF" keyword: the counts come first
+        pos = 1
+        logger.debug("%s: OFF file without the 'OFF' keyword", where)
+    else:
+        raise InputError(f"{where}: expected an 'OFF' header, got {first[0][:40]!r}")
+    try:
+        counts = [int(x) for x in rest[:3]]
+    except ValueError:
+        raise InputError(
+            f"{where}: OFF counts line must be 'vertices faces [edges]', got {' '.join(rest)[:60]!r}"
+        ) from None
+    if len(counts) < 2 or min(counts) < 0:
+        raise InputError(f"{where}: OFF counts line must be 'vertices faces [edges]', got {' '.join(rest)[:60]!r}")
+    nv, nf = counts[0], counts[1]
+    records = keep[pos:]
+    if len(records) < nv + nf:
+        raise InputError(
+            f"{where}: truncated OFF: the header declares {nv} vertices and {nf} faces "
+            f"({nv + nf} records) but only {len(records)} records follow"
+        )
+    if len(records) > nv + nf:
+        logger.debug("%s: ignoring %d records after the faces", where, len(records) - nv - nf)
+    vidx = records[:nv]
+    fidx = records[nv : nv + nf]
+    vtok = [lines[i].split() for i in vidx]
+    verts = _parse_float_rows(vtok, 3, where, [i + 1 for i in vidx], "vertex")
+    if nf == 0:
+        raise InputError(f"{where}: OFF has {nv} vertices but no faces (a point set?)")
+    ftok = [lines[i].split() for i in fidx]
+    counts_, flat = _parse_polygon_lines(ftok, where, [i + 1 for i in fidx], allow_extra=True)
+    return verts, _fan_triangulate(counts_, flat), f"{len(counts_)} polygons"
+
+
+def _read_obj(path: Path, data: bytes) -> tuple[np.ndarray, np.ndarray, str]:
+    where = str(path)
+    text = data.decode("utf-8", errors="replace")
+    if "\\" in text:
+        text = re.sub(r"\\[ \t]*\r?\n", " ", text)  # line continuations
+    vtok: list[list[str]] = []
+    vline: list[int] = []
+    ftok: list[list[str]] = []
+    fline: list[int] = []
+    fnv: list[int] = []  # vertices defined before each face (for relative indices)
+    for lineno, line in enumerate(text.splitlines(), 1):
+        s = line.lstrip()
+        if len(s) < 2:
+            continue
+        c0, c1 = s[0], s[1]
+        if c1 != " " and c1 != "\t":
+            continue
+        if c0 == "v":
+            if "#" in s:
+                s = s.split("#", 1)[0]
+            vtok.append(s.split()[1:])
+            vline.append(lineno)
+        elif c0 == "f":
+            if "#" in s:
+                s = s.split("#", 1)[0]
+            ftok.append(s.split()[1:])
+            fline.append(lineno)
+            fnv.append(len(vtok))
+    nv = len(vtok)
+    if nv == 0:
+        raise InputError(f"{where}: OBJ has no vertices ('v' lines)")
+    verts = _parse_float_rows(vtok, 3, where, vline, "vertex ('v')")
+    if not ftok:
+        raise InputError(f"{where}: OBJ has {nv} vertices but no faces (a point set?)")
+    counts = np.fromiter(map(len, ftok), dtype=np.int64, count=len(ftok))
+    if counts.min() < 3:
+        i = int(np.argmin(counts))
+        raise InputError(f"{where}: line {fline[i]}: face with {int(counts[i])} corners; expected at least 3")
+    corners = [t.partition("/")[0] for t in chain.from_iterable(ftok)]
+    try:
+        idx = np.array(corners).astype(np.int64)
+    except ValueError:
+        for t, ln in zip(ftok, fline):
+            for tok in t:
+                try:
+                    int(tok.partition("/")[0])
+                except ValueError:
+                    raise InputError(f"{where}: line {ln}: cannot parse {tok!r} as a vertex index") from None
+        raise
+    before = np.repeat(np.asarray(fnv, dtype=np.int64), counts)
+    if (idx == 0).any():
+        i = int(np.searchsorted(np.cumsum(counts), np.flatnonzero(idx == 0)[0], side="right"))
+        raise InputError(f"{where}: line {fline[i]}: vertex index 0; OBJ indices start at 1 (or are negative)")
+    flat = np.where(idx > 0, idx - 1, before + idx)
+    badrel = (idx < 0) & (flat < 0)
+    if badrel.any():
+        j = int(np.flatnonzero(badrel)[0])
+        i = int(np.searchsorted(np.cumsum(counts), j, side="right"))
+        raise InputError(
+            f"{where}: line {fline[i]}: relative index {int(idx[j])} refers before the first vertex "
+            f"(only {int(before[j])} vertices are defined before it)"
+        )
+    return verts, _fan_triangulate(counts, flat), f"{len(counts)} polygons"
+
+
+_PLY_TYPES = {
+    "char": "i1", "int8": "i1", "uchar": "u1", "uint8": "u1",
+    "short": "i2", "int16": "i2", "ushort": "u2", "uint16": "u2",
+    "int": "i4", "int32": "i4", "uint": "u4", "uint32": "u4",
+    "float": "f4", "float32": "f4", "double": "f8", "float64": "f8",
+}  # fmt: skip
+
+
+@dataclass
+class _PlyElement:
+    name: str
+    count: int
+    props: list[tuple[str, str | None, str]] = field(default_factory=list)  # (name, list count type, type)
+
+
+def _ply_header(where: str, data: bytes) -> tuple[str, list[_PlyElement], int]:
+    """Parse a PLY header: (format, elements, byte offset of the body)."""
+    if not data.startswith(b"ply"):
+        raise InputError(f"{where}: not a PLY file (expected 'ply' on the first line)")
+    m = re.search(rb"end_header[ \t]*\r?\n", data)
+    if m is None:
+        raise InputError(f"{where}: PLY header is not terminated by 'end_header'")
+    header = data[: m.start()].decode("ascii", errors="replace").splitlines()
+    fmt = None
+    elements: list[_PlyElement] = []
+    for ln, line in enumerate(header[1:], 2):
+        t = line.split()
+        if not t or t[0] in ("comment", "obj_info"):
+            continue
+        try:
+            if t[0] == "format":
+                fmt = t[1]
+            elif t[0] == "element":
+                elements.append(_PlyElement(t[1], int(t[2])))
+            elif t[0] == "property":
+                if not elements:
+                    raise InputError(f"{where}: PLY header line {ln}: property before any element")
+                if t[1] == "list":
+                    elements[-1].props.append((t[4], _PLY_TYPES[t[2]], _PLY_TYPES[t[3]]))
+                else:
+                    elements[-1].props.append((t[2], None, _PLY_TYPES[t[1]]))
+            else:
+                raise InputError(f"{where}: PLY header line {ln}: unknown keyword {t[0]!r}")
+        except InputError:
+            raise
+        except (IndexError, ValueError, KeyError):
+            raise InputError(f"{where}: PLY header line {ln}: cannot parse {line.strip()!r}") from None
+    if fmt not in ("ascii", "binary_little_endian", "binary_big_endian"):
+        raise InputError(f"{where}: PLY format must be ascii or binary_little/big_endian, got {fmt!r}")
+    return fmt, elements, m.end()
+
+
+def _ply_find(where: str, elements: list[_PlyElement]) -> tuple[_PlyElement, _PlyElement | None]:
+    byname = {e.name: e for e in elements}
+    ve = byname.get("vertex")
+    if ve is None or ve.count == 0:
+        raise InputError(f"{where}: PLY has no vertices (no 'element vertex' or zero of them)")
+    names = [p[0] for p in ve.props]
+    for c in "xyz":
+        if c not in names:
+            raise InputError(f"{where}: PLY vertices have no {c!r} property (have {', '.join(names)})")
+    fe = byname.get("face")
+    if fe is None or fe.count == 0:
+        raise InputError(f"{where}: PLY has {ve.count} vertices but no faces (a point set?)")
+    lists = [p for p in fe.props if p[1] is not None and p[0] in ("vertex_indices", "vertex_index")]
+    if not lists:
+        lists = [p for p in fe.props if p[1] is not None]
+    if not lists:
+        raise InputError(f"{where}: PLY faces have no vertex-index list property")
+    return ve, fe
+
+
+def _read_ply_ascii(where: str, data: bytes, elements: list[_PlyElement], body: int):
+    ve, fe = _ply_find(where, elements)
+    header_lines = data[:body].count(b"\n")
+    lines = data[body:].decode("utf-8", errors="replace").splitlines()
+    keep = [i for i, ln in enumerate(lines) if ln and not ln.isspace()]
+    total = sum(e.count for e in elements)
+    if len(keep) < total:
+        raise InputError(
+            f"{where}: truncated PLY: the header declares {total} records "
+            f"({', '.join(f'{e.count} {e.name}' for e in elements)}) but only {len(keep)} lines follow"
+        )
+    pos = 0
+    verts = faces = None
+    info = ""
+    for e in elements:
+        idx = keep[pos : pos + e.count]
+        pos += e.count
+        linenos = [header_lines + i + 1 for i in idx]
+        if e is ve:
+            if any(p[1] is not None for p in e.props):
+                raise InputError(f"{where}: PLY vertex element with list properties is not supported")
+            tok = [lines[i].split() for i in idx]
+            rows = _parse_float_rows(tok, len(e.props), where, linenos, "vertex")
+            names = [p[0] for p in e.props]
+            verts = rows[:, [names.index(c) for c in "xyz"]]
+        elif e is fe:
+            tok = [lines[i].split() for i in idx]
+            li = next(k for k, p in enumerate(e.props) if p[1] is not None)
+            if sum(p[1] is not None for p in e.props) > 1:
+                raise InputError(f"{where}: PLY faces with several list properties are not supported")
+            if li > 0:  # leading scalar properties take one value each
+                tok = [t[li:] for t in tok]
+            counts, flat = _parse_polygon_lines(tok, where, linenos, allow_extra=True)
+            faces = _fan_triangulate(counts, flat)
+            info = f"{len(counts)} polygons"
+    return verts, faces, info
+
+
+def _read_ply_binary(where: str, data: bytes, elements: list[_PlyElement]):
+    import trimesh.exchange.ply as tply
+
+    ve, fe = _ply_find(where, elements)
+    try:
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore")
+            kw = tply.load_ply(io.BytesIO(data), fix_texture=False, skip_materials=True)
+    except ValueError as e:
+        if "unexpected length" in str(e):
+            raise InputError(
+                f"{where}: binary PLY body does not match its header (truncated file, or faces with "
+                f"mixed corner counts, which binary PLY reading does not support)"
+            ) from None
+        raise
+    verts = np.asarray(kw.get("vertices", np.zeros((0, 3))), dtype=np.float64)
+    if len(verts) != ve.count:
+        raise InputError(f"{where}: PLY header declares {ve.count} vertices but {len(verts)} were read")
+    raw = kw["metadata"]["_ply_raw"]["face"]["data"]
+    lists = [p[0] for p in fe.props if p[1] is not None]
+    lname = next((n for n in lists if n in ("vertex_indices", "vertex_index")), lists[0])
+    if isinstance(raw, np.ndarray) and raw.dtype.names and lname in raw.dtype.names:
+        cnt = np.asarray(raw[lname]["f0"], dtype=np.int64)
+        poly = np.asarray(raw[lname]["f1"], dtype=np.int64)
+        if poly.ndim == 1:
+            poly = poly[:, None]
+    else:
+        raise InputError(f"{where}: could not read the faces of this binary PLY")
+    if len(poly) != fe.count:
+        raise InputError(f"{where}: PLY header declares {fe.count} faces but {len(poly)} were read")
+    k = poly.shape[1]
+    if (cnt != k).any():
+        raise InputError(
+            f"{where}: binary PLY faces have mixed corner counts ({k} and {int(cnt[cnt != k][0])}); not supported"
+        )
+    if k < 3:
+        raise InputError(f"{where}: PLY faces have {k} corners; expected at least 3")
+    faces = _fan_triangulate(np.full(len(poly), k), poly.ravel())
+    return verts, faces, f"{len(poly)} polygons"
+
+
+def _read_ply(path: Path, data: bytes) -> tuple[np.ndarray, np.ndarray, str]:
+    where = str(path)
+    fmt, elements, body = _ply_header(where, data)
+    if fmt == "ascii":
+        return _read_ply_ascii(where, data, elements, body)
+    return _read_ply_binary(where, data, elements)
+
+
+def _read_stl_ascii(where: str, data: bytes) -> np.ndarray:
+    tok = np.array(data.decode("utf-8", errors="replace").split())
+    low = np.char.lower(tok)
+    at = np.flatnonzero(low == "vertex")
+    n_facets = int((low == "facet").sum())
+    if len(at) == 0:
+        if n_facets:
+            raise InputError(f"{where}: ASCII STL has {n_facets} facets but no 'vertex' records")
+        raise InputError(f"{where}: STL has no triangles")
+    if len(at) != 3 * n_facets:
+        raise InputError(
+            f"{where}: ASCII STL has {n_facets} facets but {len(at)} vertices; expected 3 per facet"
+        )
+    if at[-1] + 3 >= len(tok):
+        raise InputError(f"{where}: truncated ASCII STL: the last 'vertex' record has fewer than 3 numbers")
+    vals = tok[at[:, None] + np.arange(1, 4)]
+    try:
+        return vals.astype(np.float64)
+    except ValueError:
+        bad = next(x for x in vals.ravel() if not _is_float(x))
+        raise InputError(f"{where}: ASCII STL: cannot parse {str(bad)!r} as a number") from None
+
+
+def _is_float(s: str) -> bool:
+    try:
+        float(s)
+    except ValueError:
+        return False
+    return True
+
+
+def _read_stl(path: Path, data: bytes) -> tuple[np.ndarray, np.ndarray, str]:
+    import trimesh.exchange.stl as tstl
+
+    where = str(path)
+    n_bin = int(np.frombuffer(data[80:84], dtype="<u4")[0]) if len(data) >= 84 else -1
+    if len(data) >= 84 and len(data) == 84 + 50 * n_bin:
+        if n_bin == 0:
+            raise InputError(f"{where}: STL has no triangles")
+        try:
+            kw = tstl.load_stl_binary(io.BytesIO(data))
+        except Exception as e:  # trimesh raises assorted errors on bad STL
+            raise InputError(f"{where}: cannot read as binary STL: {type(e).__name__}: {_one_line(e)}") from None
+        soup = np.asarray(kw["vertices"], dtype=np.float64).reshape(-1, 3)
+    elif data.lstrip()[:5].lower() == b"solid":
+        soup = _read_stl_ascii(where, data)
+    elif len(data) >= 84:
+        raise InputError(
+            f"{where}: cannot read as STL: not ASCII ('solid ...'), and as binary STL the header "
+            f"declares {n_bin} triangles ({84 + 50 * n_bin} bytes) but the file has {len(data)} bytes "
+            "(truncated?)"
+        )
+    else:
+        raise InputError(f"{where}: cannot read as STL: {len(data)} bytes is shorter than a binary STL header")
+    soup = soup + 0.0  # -0.0 -> 0.0, so that the two zeros merge
+    # STL is a triangle soup: merge bit-identical corners, numbered by first appearance
+    _, first, inverse = np.unique(soup, axis=0, return_index=True, return_inverse=True)
+    order = np.argsort(first, kind="stable")
+    rank = np.empty_like(order)
+    rank[order] = np.arange(len(order))
+    verts = soup[first[order]]
+    faces = rank[inverse.ravel()].reshape(-1, 3).astype(np.int64)
+    return verts, faces, f"{len(faces)} triangles (soup of {len(soup)} corners merged to {len(verts)} vertices)"
+
+
+_READERS = {".off": _read_off, ".obj": _read_obj, ".ply": _read_ply, ".stl": _read_stl}
+
+
+def _one_line(e: BaseException) -> str:
+    return " ".join(str(e).split())[:200]
+
+
+def load_mesh(path: str | os.PathLike) -> Mesh:
+    """Load a triangle mesh from an OBJ, OFF, PLY (ASCII or binary) or STL file.
+
+    The mesh is exactly what the file holds: vertex order kept, nothing
+    merged or split, unreferenced vertices kept; polygons with more than three
+    corners are fan-triangulated. STL is the exception: a triangle soup whose
+    bit-identical corners are merged (see the module docstring).
+
+    Raises :class:`InputError` naming the file for any unreadable, empty,
+    truncated or invalid file.
+    """
+    p = Path(path)
+    ext = p.suffix.lower()
+    if ext not in _READERS:
+        raise InputError(f"{p}: unknown mesh extension {ext or '(none)'!r}; expected one of .obj, .off, .ply, .stl")
+    try:
+        data = p.read_bytes()
+    except FileNotFoundError:
+        raise InputError(f"{p}: no such file") from None
+    except IsADirectoryError:
+        raise InputError(f"{p}: not a regular file") from None
+    except OSError as e:
+        raise InputError(f"{p}: cannot read: {_one_line(e)}") from None
+    if not data.strip():
+        raise InputError(f"{p}: file is empty")
+    try:
+        verts, faces, info = _READERS[ext](p, data)
+    except InputError:
+        raise
+    except Exception as e:  # any library or parsing failure becomes one line
+        raise InputError(f"{p}: cannot read as {ext[1:].upper()}: {type(e).__name__}: {_one_line(e)}") from None
+    try:
+        mesh = Mesh.from_arrays(verts, faces, source=str(path))
+    except InputError as e:
+        raise InputError(f"{p}: {e}") from None
+    logger.debug("%s: %d vertices, %s -> %d triangles", p, len(verts), info, len(faces))
+    return mesh
