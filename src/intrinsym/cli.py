@@ -76,6 +76,17 @@ def build_parser() -> argparse.ArgumentParser:
     d.add_argument("--largest-blob", action="store_true",
                    help="images with several foreground blobs: keep the largest")
 
+    demo = sub.add_parser(
+        "demo", parents=[common],
+        help="run the pipeline on a built-in shape (three figures on a base)",
+        description="Build the demo shape (three identical mirror-symmetric figures standing on a "
+                    "base), sample it and write its distances to DIR/distances.npz.",
+    )
+    demo.add_argument("--out", "-o", default="intrinsym-demo", metavar="DIR",
+                      help="output folder (default ./intrinsym-demo)")
+    demo.add_argument("--samples", "-n", type=_positive_int, default=500, metavar="N")
+    demo.add_argument("--seed", type=_positive_int, default=0)
+
     i = sub.add_parser("info", parents=[common], help="describe a shape file (size, topology)")
     i.add_argument("input", metavar="INPUT")
     i.add_argument("--largest-blob", action="store_true")
@@ -125,9 +136,56 @@ def _write_npz_atomic(path: Path, arrays: dict) -> None:
         raise
 
 
-def _cmd_distances(args) -> int:
+def _distance_arrays(shape, samples, dist, source: str, seed: int) -> dict:
+    """What a distances NPZ holds (documented in the README)."""
     import numpy as np
 
+    arrays = {
+        "positions": np.asarray(samples.positions),
+        "distances": np.asarray(dist.matrix),
+        "diameter": np.float64(dist.diameter),
+        "spacing": np.float64(samples.spacing),
+        "method": np.str_(dist.method),
+        "kind": np.str_(shape.kind),
+        "source": np.str_(source),
+        "seed": np.int64(seed),
+    }
+    if samples.face is not None:
+        arrays.update(face=np.asarray(samples.face), barycentric=np.asarray(samples.barycentric),
+                      vertex=np.asarray(samples.vertex))
+    return arrays
+
+
+def _check_seed(seed: int) -> None:
+    if seed < 0:
+        raise InputError(f"--seed must be non-negative, got {seed}")
+
+
+def _cmd_demo(args) -> int:
+    from .distances import intrinsic_distances
+    from .sampling import sample_shape
+    from .shapes.generate import figures_on_base
+
+    _check_seed(args.seed)
+    folder = Path(args.out)
+    if folder.exists() and not folder.is_dir():
+        raise InputError(f"--out {args.out!r} exists and is not a folder")
+    folder.mkdir(parents=True, exist_ok=True)
+    out = _check_output_path(str(folder / "distances.npz"), ".npz")
+    shape = figures_on_base(3)
+    samples = sample_shape(shape, args.samples, rng=args.seed)
+    dist = intrinsic_distances(shape, samples, cache=False)
+    _write_npz_atomic(out, _distance_arrays(shape, samples, dist, shape.source, args.seed))
+    if not args.quiet:
+        print(f"demo shape: {shape.source}, area {shape.area:.1f}, {len(shape.outer)} polygon vertices")
+        print(f"{len(samples)} samples, inner distances in {dist.seconds:.2f} s, L_X = {dist.diameter:.2f}")
+        print(f"wrote {out}")
+        print("(symmetry detection is not implemented in this version yet: the demo runs "
+              "shapes -> sampling -> distances)")
+    return 0
+
+
+def _cmd_distances(args) -> int:
     from .distances import intrinsic_distances
     from .sampling import sample_shape
     from .shapes import load_shape
@@ -135,8 +193,7 @@ def _cmd_distances(args) -> int:
     out = _check_output_path(args.out, ".npz")
     if args.workers is not None and args.workers < 1:
         raise InputError(f"--workers must be at least 1, got {args.workers}")
-    if args.seed < 0:
-        raise InputError(f"--seed must be non-negative, got {args.seed}")
+    _check_seed(args.seed)
     shape = load_shape(args.input, largest_blob=args.largest_blob)
     if args.method not in ("auto",) and shape.kind != "mesh":
         raise InputError(f"--method {args.method} applies to meshes; {args.input} is a 2D region "
@@ -145,19 +202,7 @@ def _cmd_distances(args) -> int:
     samples = sample_shape(shape, n, rng=args.seed)
     dist = intrinsic_distances(shape, samples, method=args.method, workers=args.workers,
                                cache=not args.no_cache, cache_dir=args.cache_dir)
-    arrays = {
-        "positions": np.asarray(samples.positions),
-        "distances": np.asarray(dist.matrix),
-        "diameter": np.float64(dist.diameter),
-        "spacing": np.float64(samples.spacing),
-        "method": np.str_(dist.method),
-        "kind": np.str_(shape.kind),
-        "source": np.str_(str(args.input)),
-        "seed": np.int64(args.seed),
-    }
-    if samples.face is not None:
-        arrays.update(face=np.asarray(samples.face), barycentric=np.asarray(samples.barycentric),
-                      vertex=np.asarray(samples.vertex))
+    arrays = _distance_arrays(shape, samples, dist, str(args.input), args.seed)
     _write_npz_atomic(out, arrays)
     if not args.quiet:
         how = "from cache" if dist.from_cache else f"in {dist.seconds:.1f} s"
@@ -186,7 +231,7 @@ def main(argv: list[str] | None = None) -> int:
     if args.command is None:
         parser.print_help(sys.stderr)
         return 2
-    handler = {"distances": _cmd_distances, "info": _cmd_info}[args.command]
+    handler = {"demo": _cmd_demo, "distances": _cmd_distances, "info": _cmd_info}[args.command]
     try:
         return handler(args)
     except InputError as exc:

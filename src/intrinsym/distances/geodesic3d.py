@@ -11,9 +11,10 @@ from vertex sources:
     ``tvb-gdist``): the paper's choice. Slow (seconds per source at 50K
     vertices); rows are spread over worker processes.
 ``fmm``
-    Fast marching with point-source updates (:mod:`.fmm`), compiled and run
-    in parallel threads over sources; the matrix is symmetrised by averaging
-    ``D`` and ``D.T``, which halves the worst error (BENCHMARKS.md).
+    Fast marching with point-source updates (:mod:`.fmm`) on the intrinsic
+    Delaunay triangulation of the refined mesh (:mod:`.intrinsic`), compiled
+    and run in parallel threads over sources; the matrix is symmetrised by
+    averaging ``D`` and ``D.T``, which halves the worst error (BENCHMARKS.md).
     The default: it meets the accuracy bar against ``exact`` at a fraction
     of the heat method's error.
 ``heat``
@@ -32,6 +33,7 @@ from scipy.spatial import Delaunay
 
 from .._log import logger
 from ..errors import InputError
+from .intrinsic import intrinsic_delaunay
 from .fmm import DEFAULT_REACH, fmm_distance_rows, free_vertices, opposite_edge_lengths2, vertex_faces
 
 METHODS = ("fmm", "exact", "heat")
@@ -173,9 +175,13 @@ class GeodesicSolver:
         self._pool = None
         self._local = None
         if method == "fmm":
-            self._len2 = opposite_edge_lengths2(V, F)
-            self._ptr, self._idx = vertex_faces(F, len(V))
+            # fast marching runs on the intrinsic Delaunay triangulation of the
+            # refined mesh: same metric, no slivers (see .intrinsic)
             self._free = free_vertices(V, F)
+            faces, lengths, flips = intrinsic_delaunay(F, np.sqrt(opposite_edge_lengths2(V, F)))
+            logger.debug("intrinsic Delaunay: %d flips", flips)
+            self._fmm_faces, self._len2 = faces, lengths**2
+            self._ptr, self._idx = vertex_faces(faces, len(V))
 
     def rows(self, idx) -> np.ndarray:
         """(len(idx), n) distances from the samples ``idx`` to every sample."""
@@ -185,7 +191,7 @@ class GeodesicSolver:
             import numba
 
             numba.set_num_threads(min(self.workers, numba.config.NUMBA_NUM_THREADS))
-            return fmm_distance_rows(self.faces, self._len2, self._ptr, self._idx, self._free,
+            return fmm_distance_rows(self._fmm_faces, self._len2, self._ptr, self._idx, self._free,
                                      DEFAULT_REACH, sources, self.sample_vertex)
         if self.workers == 1:
             if self._local is None:

@@ -1,0 +1,222 @@
+"""The command line: commands, outputs, and every bad input as one line with status 2."""
+
+from __future__ import annotations
+
+import json
+import subprocess
+import sys
+
+import numpy as np
+import pytest
+from conftest import data_path, icosphere
+
+from intrinsym.cli import main
+
+SQUARE = [[0, 0], [40, 0], [40, 30], [0, 30]]
+
+
+def _off(path, V, F):
+    lines = ["OFF", f"{len(V)} {len(F)} 0"] + [" ".join(map(repr, map(float, v))) for v in V]
+    lines += ["3 " + " ".join(map(str, f)) for f in F]
+    path.write_text("\n".join(lines) + "\n")
+    return path
+
+
+def _run(argv, capsys):
+    code = main(argv)
+    out, err = capsys.readouterr()
+    return code, out, err
+
+
+def test_help_lists_commands(capsys):
+    with pytest.raises(SystemExit) as e:
+        main(["--help"])
+    assert e.value.code == 0
+    assert "distances" in capsys.readouterr().out
+
+
+def test_version(capsys):
+    with pytest.raises(SystemExit) as e:
+        main(["--version"])
+    assert e.value.code == 0
+    assert capsys.readouterr().out.startswith("intrinsym ")
+
+
+def test_console_script_and_module():
+    for cmd in (["intrinsym", "--help"], [sys.executable, "-m", "intrinsym", "--help"]):
+        r = subprocess.run(cmd, capture_output=True, text=True)
+        assert r.returncode == 0 and "distances" in r.stdout, r.stderr
+
+
+def test_distances_polygon(tmp_path, capsys):
+    src = tmp_path / "square.json"
+    src.write_text(json.dumps(SQUARE))
+    out = tmp_path / "d.npz"
+    code, stdout, _ = _run(["distances", str(src), "--samples", "60", "--out", str(out), "-q"], capsys)
+    assert code == 0 and out.exists() and stdout == ""
+    z = np.load(out)
+    P, D = z["positions"], z["distances"]
+    # a convex region: inner distance is the Euclidean distance
+    np.testing.assert_allclose(D, np.linalg.norm(P[:, None] - P[None], axis=2), atol=1e-9)
+    assert str(z["kind"]) == "region2d" and float(z["diameter"]) == D.max()
+
+
+def test_distances_mesh_and_seed(tmp_path, capsys):
+    V, F = icosphere(2)
+    src = _off(tmp_path / "ball.off", V, F)
+    a, b, c = (tmp_path / f"{k}.npz" for k in "abc")
+    for out, seed in ((a, 1), (b, 1), (c, 2)):
+        code, stdout, _ = _run(["distances", str(src), "-n", "50", "--seed", str(seed), "--out", str(out)], capsys)
+        assert code == 0 and "50 samples" in stdout
+    za, zb, zc = (np.load(p) for p in (a, b, c))
+    np.testing.assert_array_equal(za["distances"], zb["distances"])
+    assert not np.array_equal(za["positions"], zc["positions"])
+    assert za["face"].shape == (50,) and za["vertex"].max() < len(V)
+    assert str(za["method"]) == "fmm"
+
+
+def _bad_inputs(tmp):
+    """(name, argv-builder, pattern of the message) for every bad input of the foundation issue."""
+    cases = {}
+    V, F = icosphere(1)
+
+    def off(name, text):
+        p = tmp / name
+        p.write_text(text)
+        return p
+
+    cases["missing file"] = (tmp / "nope.off", "no such file")
+    cases["unknown extension"] = (off("shape.xyz", "1 2 3\n"), "unknown extension")
+    cases["empty file"] = (off("empty.off", ""), "empty")
+    cases["truncated file"] = (off("trunc.off", "OFF\n8 2 0\n0 0 0\n1 0 0\n"), "8 vertices|truncated|expected")
+    cases["unparseable"] = (off("junk.off", "OFF\n3 1 0\n0 0 zero\n1 0 0\n0 1 0\n3 0 1 2\n"), "zero|parse|number")
+    cases["nan coordinates"] = (off("nan.off", "OFF\n3 1 0\n0 0 nan\n1 0 0\n0 1 0\n3 0 1 2\n"), "NaN|finite")
+    cases["inf coordinates"] = (off("inf.off", "OFF\n3 1 0\n0 0 inf\n1 0 0\n0 1 0\n3 0 1 2\n"), "NaN|finite|inf")
+    cases["face index out of range"] = (off("range.off", "OFF\n3 1 0\n0 0 0\n1 0 0\n0 1 0\n3 0 1 99\n"),
+                                        "99.*3 vertices")
+    cases["negative face index"] = (off("neg.off", "OFF\n3 1 0\n0 0 0\n1 0 0\n0 1 0\n3 0 1 -1\n"), "negative|>= 0")
+    cases["no faces"] = (off("nofaces.off", "OFF\n3 0 0\n0 0 0\n1 0 0\n0 1 0\n"), "no faces")
+    cases["zero-area mesh"] = (off("flat.off", "OFF\n3 1 0\n0 0 0\n1 0 0\n2 0 0\n3 0 1 2\n"), "zero area|area")
+    cases["zero-area region"] = (off("line.json", json.dumps([[0, 0], [1, 1], [2, 2]])), "area|distinct|collinear")
+    cases["self-intersecting polygon"] = (off("bowtie.json", json.dumps([[0, 0], [4, 3], [4, 0], [0, 2]])),
+                                          "self-intersect")
+    cases["unparseable polygon"] = (off("bad.json", "{not json"), "JSON|parse")
+    cases["too many samples"] = (_off(tmp / "small.off", V, F), "at most 42")
+    return cases
+
+
+def _images(tmp):
+    from PIL import Image
+
+    cases = {}
+    blank = np.zeros((20, 20), np.uint8)
+    Image.fromarray(blank).save(tmp / "blank.png")
+    cases["no foreground"] = (tmp / "blank.png", "no foreground")
+    full = np.full((20, 20), 255, np.uint8)
+    full[0, :] = full[-1, :] = full[:, 0] = full[:, -1] = 0
+    Image.fromarray(full).save(tmp / "full.png")
+    cases["all foreground"] = (tmp / "full.png", "covers the whole")
+    two = np.zeros((30, 30), np.uint8)
+    two[3:10, 3:10] = 255
+    two[15:25, 15:25] = 255
+    Image.fromarray(two).save(tmp / "two.png")
+    cases["several blobs"] = (tmp / "two.png", "2 separate foreground blobs")
+    (tmp / "broken.png").write_bytes(b"\x89PNG\r\n\x1a\n garbage")
+    cases["unreadable image"] = (tmp / "broken.png", "broken.png")
+    return cases
+
+
+@pytest.fixture(scope="module")
+def bad_cases(tmp_path_factory):
+    tmp = tmp_path_factory.mktemp("bad")
+    cases = _bad_inputs(tmp)
+    cases.update(_images(tmp))
+    return cases
+
+
+BAD = ["missing file", "unknown extension", "empty file", "truncated file", "unparseable", "nan coordinates",
+       "inf coordinates", "face index out of range", "negative face index", "no faces", "zero-area mesh",
+       "zero-area region", "self-intersecting polygon", "unparseable polygon", "too many samples",
+       "no foreground", "all foreground", "several blobs", "unreadable image"]
+
+
+@pytest.mark.parametrize("case", BAD)
+def test_bad_input_is_one_line_status_2_no_output(case, bad_cases, tmp_path, capsys):
+    path, pattern = bad_cases[case]
+    out = tmp_path / "out.npz"
+    n = "50" if case == "too many samples" else "20"
+    code, stdout, err = _run(["distances", str(path), "-n", n, "--out", str(out)], capsys)
+    assert code == 2, (case, err)
+    lines = err.strip().splitlines()
+    assert len(lines) == 1 and lines[0].startswith("intrinsym: error:"), err
+    assert "Traceback" not in err
+    import re
+
+    assert re.search(pattern, lines[0], re.IGNORECASE), (pattern, lines[0])
+    assert not out.exists() and not list(tmp_path.glob(".out.npz*"))
+
+
+@pytest.mark.parametrize("argv, pattern", [
+    (["-n", "1"], "at least 2"),
+    (["-n", "0"], "at least 2"),
+    (["-n", "many"], "expected an integer"),
+    (["--method", "dijkstra"], "invalid choice"),
+    (["--seed", "-3"], "non-negative"),
+    (["--workers", "0"], "at least 1"),
+])
+def test_bad_options(argv, pattern, tmp_path, capsys):
+    src = tmp_path / "sq.json"
+    src.write_text(json.dumps(SQUARE))
+    with pytest.raises(SystemExit) if "invalid choice" in pattern or "integer" in pattern else _nullctx() as e:
+        code = main(["distances", str(src), "--out", str(tmp_path / "o.npz"), *argv])
+    err = capsys.readouterr().err
+    status = e.value.code if e is not None and hasattr(e, "value") else code
+    assert status == 2
+    assert pattern in err and len(err.strip().splitlines()) == 1, err
+    assert not (tmp_path / "o.npz").exists()
+
+
+class _nullctx:
+    def __enter__(self):
+        return None
+
+    def __exit__(self, *exc):
+        return False
+
+
+def test_bad_output_paths(tmp_path, capsys):
+    src = tmp_path / "sq.json"
+    src.write_text(json.dumps(SQUARE))
+    for out, pattern in ((tmp_path / "missing" / "o.npz", "does not exist"), (tmp_path / "o.txt", "must end in .npz")):
+        code, _, err = _run(["distances", str(src), "--out", str(out)], capsys)
+        assert code == 2 and pattern in err
+
+
+def test_method_on_a_region_is_refused(tmp_path, capsys):
+    src = tmp_path / "sq.json"
+    src.write_text(json.dumps(SQUARE))
+    code, _, err = _run(["distances", str(src), "--method", "heat", "--out", str(tmp_path / "o.npz")], capsys)
+    assert code == 2 and "applies to meshes" in err
+
+
+def test_internal_error_is_status_1(tmp_path, capsys, monkeypatch):
+    import intrinsym.sampling
+
+    def boom(*a, **k):
+        raise RuntimeError("boom")
+
+    monkeypatch.setattr(intrinsym.sampling, "sample_shape", boom)
+    src = tmp_path / "sq.json"
+    src.write_text(json.dumps(SQUARE))
+    code, _, err = _run(["distances", str(src), "--out", str(tmp_path / "o.npz")], capsys)
+    assert code == 1 and "internal error" in err and "Traceback" not in err
+
+
+@pytest.mark.shared_data
+@pytest.mark.parametrize("rel, n", [("2d/mpeg7/beetle-2.gif", 200), ("3d/tosca/wolf0.off", 300)])
+def test_real_shapes(rel, n, tmp_path, capsys):
+    out = tmp_path / "d.npz"
+    code, _, err = _run(["distances", str(data_path(rel)), "-n", str(n), "--out", str(out), "-q"], capsys)
+    assert code == 0, err
+    D = np.load(out)["distances"]
+    assert D.shape == (n, n) and np.array_equal(D, D.T) and np.isfinite(D).all()
