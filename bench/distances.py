@@ -126,7 +126,34 @@ def main() -> None:
         results["meshes"].append(bench_mesh(data / "3d" / f"{rel}.off", args.samples, args.ref_rows))
     Path(args.out).parent.mkdir(parents=True, exist_ok=True)
     Path(args.out).write_text(json.dumps(results, indent=2))
-    print("wrote", args.out)
+    md = Path(args.out).with_suffix(".md")
+    md.write_text(markdown(results))
+    print("wrote", args.out, "and", md)
+
+
+def markdown(r: dict) -> str:
+    """The tables of BENCHMARKS.md's distance section."""
+    lines = [f"Measured {r['date']} on {r['machine']}.", "", f"Command: `{r['command']}`", "",
+             "| 2D shape | polygon vertices | samples | 1 core (s) | 2 cores (s) |",
+             "|---|---:|---:|---:|---:|"]
+    for g in r["regions"]:
+        lines.append(f"| {g['shape']} | {g['polygon_vertices']} | {g['samples']} | "
+                     f"{g['seconds_1core']:.2f} | {g['seconds_2core']:.2f} |")
+    lines += ["", "| mesh | vertices | samples | method | 1 core (s) | 2 cores (s) | mean err % | p99 err % "
+              "| max err % |", "|---|---:|---:|---|---:|---:|---:|---:|---:|"]
+    for m in r["meshes"]:
+        for method in ("fmm", "heat"):
+            x = m[method]
+            lines.append(f"| {m['mesh']} | {m['vertices']} | {m['samples']} | {method} | "
+                         f"{x['seconds_1core']:.1f} | {x['seconds_2core']:.1f} | {x['mean_err_pct']:.3f} | "
+                         f"{x['p99_err_pct']:.3f} | {x['max_err_pct']:.3f} |")
+        e = m["exact"]
+        lines.append(f"| {m['mesh']} | {m['vertices']} | {m['samples']} | exact (MMP) | | "
+                     f"{e['seconds_full_2cores_est']:.0f} (est.) | reference | | |")
+    lines.append("")
+    lines.append("Errors are |D - D_exact| over the exact rows, in % of the sample set's geodesic diameter L_X. "
+                 "The exact full-matrix time is the time of its rows scaled to all n rows.")
+    return "\n".join(lines) + "\n"
 
 
 if __name__ == "__main__":

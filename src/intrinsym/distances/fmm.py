@@ -25,35 +25,32 @@ DEFAULT_REACH = 1.0
 
 
 @njit(cache=True, inline="always")
-def _push(keys, vals, size, key, val):
-    if size >= keys.shape[0]:
-        nk = np.empty(2 * keys.shape[0])
-        nv = np.empty(2 * keys.shape[0], np.int64)
-        nk[:size] = keys[:size]
-        nv[:size] = vals[:size]
-        keys, vals = nk, nv
-    i = size
-    keys[i] = key
-    vals[i] = val
+def _sift_up(keys, verts, pos, i):
+    key = keys[i]
+    v = verts[i]
     while i > 0:
         p = (i - 1) >> 1
         if keys[p] <= key:
             break
         keys[i] = keys[p]
-        vals[i] = vals[p]
+        verts[i] = verts[p]
+        pos[verts[i]] = i
         i = p
     keys[i] = key
-    vals[i] = val
-    return keys, vals, size + 1
+    verts[i] = v
+    pos[v] = i
 
 
 @njit(cache=True, inline="always")
-def _pop(keys, vals, size):
-    key0 = keys[0]
-    val0 = vals[0]
+def _pop(keys, verts, pos, size):
+    """Remove and return the vertex of smallest key from the indexed heap."""
+    v0 = verts[0]
+    pos[v0] = -1
     size -= 1
+    if size == 0:
+        return v0, size
     key = keys[size]
-    val = vals[size]
+    v = verts[size]
     i = 0
     while True:
         c = 2 * i + 1
@@ -64,12 +61,13 @@ def _pop(keys, vals, size):
         if keys[c] >= key:
             break
         keys[i] = keys[c]
-        vals[i] = vals[c]
+        verts[i] = verts[c]
+        pos[verts[i]] = i
         i = c
-    if size > 0:
-        keys[i] = key
-        vals[i] = val
-    return key0, val0, size
+    keys[i] = key
+    verts[i] = v
+    pos[v] = i
+    return v0, size
 
 
 @njit(cache=True, inline="always")
@@ -103,23 +101,25 @@ def _point_source_update(ab2, ac2, bc2, da, db, free_a, free_b, reach):
 
 
 @njit(cache=True)
-def _march(faces, len2, vf_ptr, vf_idx, free, reach, source, targets, n_distinct_targets):
+def _march(inc_ptr, inc_w, inc_l2, free, reach, source, targets, n_distinct_targets):
     n_vertices = free.shape[0]
     d = np.full(n_vertices, np.inf)
     accepted = np.zeros(n_vertices, np.bool_)
     pending = np.zeros(n_vertices, np.bool_)
     for t in targets:
         pending[t] = True
-    keys = np.empty(8 * n_vertices + 16)
-    vals = np.empty(8 * n_vertices + 16, np.int64)
-    size = 0
+    # an indexed heap (decrease-key): each vertex is in it at most once
+    keys = np.empty(n_vertices)
+    verts = np.empty(n_vertices, np.int64)
+    pos = np.full(n_vertices, -1, np.int64)
     d[source] = 0.0
-    keys, vals, size = _push(keys, vals, size, 0.0, source)
+    keys[0] = 0.0
+    verts[0] = source
+    pos[source] = 0
+    size = 1
     remaining = n_distinct_targets
     while size > 0:
-        key, u, size = _pop(keys, vals, size)
-        if accepted[u] or key > d[u]:
-            continue
+        u, size = _pop(keys, verts, pos, size)
         accepted[u] = True
         if pending[u]:
             pending[u] = False
@@ -127,30 +127,30 @@ def _march(faces, len2, vf_ptr, vf_idx, free, reach, source, targets, n_distinct
             if remaining == 0:
                 break
         du = d[u]
-        for k in range(vf_ptr[u], vf_ptr[u + 1]):
-            f = vf_idx[k]
-            iu = 0
-            if faces[f, 1] == u:
-                iu = 1
-            elif faces[f, 2] == u:
-                iu = 2
-            for step in range(1, 3):
-                iw = (iu + step) % 3
-                ix = 3 - iu - iw
-                w = faces[f, iw]
+        fu = free[u]
+        for k in range(inc_ptr[u], inc_ptr[u + 1]):
+            # the face's two other corners w0, w1 and its squared sides |u w0|, |u w1|, |w0 w1|
+            for side in range(2):
+                w = inc_w[k, side]
                 if accepted[w]:
                     continue
-                x = faces[f, ix]
-                # len2[f, k] is the squared length of the edge opposite corner k
-                uw2 = len2[f, ix]
+                x = inc_w[k, 1 - side]
+                uw2 = inc_l2[k, side]
                 nd = du + np.sqrt(uw2)
                 if accepted[x]:
-                    c = _point_source_update(len2[f, iw], uw2, len2[f, iu], du, d[x], free[u], free[x], reach)
+                    c = _point_source_update(inc_l2[k, 1 - side], uw2, inc_l2[k, 2], du, d[x],
+                                             fu, free[x], reach)
                     if c < nd:
                         nd = c
                 if nd < d[w]:
                     d[w] = nd
-                    keys, vals, size = _push(keys, vals, size, nd, w)
+                    i = pos[w]
+                    if i < 0:
+                        i = size
+                        size += 1
+                    keys[i] = nd
+                    verts[i] = w
+                    _sift_up(keys, verts, pos, i)
     out = np.empty(targets.shape[0])
     for i in range(targets.shape[0]):
         out[i] = d[targets[i]]
@@ -158,14 +158,13 @@ def _march(faces, len2, vf_ptr, vf_idx, free, reach, source, targets, n_distinct
 
 
 @njit(cache=True, parallel=True)
-def fmm_distance_rows(faces, len2, vf_ptr, vf_idx, free, reach, sources, targets):
+def fmm_distance_rows(inc_ptr, inc_w, inc_l2, free, reach, sources, targets):
     """Distances from each of ``sources`` to each of ``targets`` (vertex ids).
 
     Parameters
     ----------
-    faces : (F, 3) int64 triangles.
-    len2 : (F, 3) float64, squared length of the edge opposite each corner.
-    vf_ptr, vf_idx : CSR vertex-to-face incidence (see :func:`vertex_faces`).
+    inc_ptr, inc_w, inc_l2 : the corner incidence of the triangles, from
+        :func:`corner_incidence`.
     free : (V,) bool, interior vertices with angle sum <= 2 pi (:func:`free_vertices`).
     reach : how far beside a free vertex (in edge lengths) a point-source
         update may pass; 0 gives the strict update, 1 is the default
@@ -180,18 +179,34 @@ def fmm_distance_rows(faces, len2, vf_ptr, vf_idx, free, reach, sources, targets
     out = np.empty((sources.shape[0], targets.shape[0]))
     n_distinct = np.unique(targets).shape[0]
     for i in prange(sources.shape[0]):
-        out[i] = _march(faces, len2, vf_ptr, vf_idx, free, reach, sources[i], targets, n_distinct)
+        out[i] = _march(inc_ptr, inc_w, inc_l2, free, reach, sources[i], targets, n_distinct)
     return out
 
 
-def vertex_faces(faces: np.ndarray, n_vertices: int) -> tuple[np.ndarray, np.ndarray]:
-    """CSR incidence: the faces of vertex v are ``idx[ptr[v]:ptr[v+1]]``."""
-    flat = np.ascontiguousarray(faces, dtype=np.int64).ravel()
-    counts = np.bincount(flat, minlength=n_vertices)
+def corner_incidence(faces: np.ndarray, len2: np.ndarray, n_vertices: int):
+    """Per-vertex list of its corners, laid out for the marching loop.
+
+    Entry ``k`` in ``ptr[u]:ptr[u+1]`` is one face around ``u``: ``w[k]`` its two
+    other vertices, ``l2[k]`` the squared sides ``|u w0|, |u w1|, |w0 w1|``.
+    Contiguous per vertex, so the hot loop reads memory in order.
+
+    Returns
+    -------
+    ptr : (V+1,) int64. w : (3F, 2) int64. l2 : (3F, 3) float64.
+    """
+    F = np.ascontiguousarray(faces, dtype=np.int64)
+    L2 = np.asarray(len2, np.float64)
+    corner = np.repeat(np.arange(3)[None], len(F), axis=0).ravel()
+    owner = F.ravel()
+    fidx = np.repeat(np.arange(len(F)), 3)
+    k1, k2 = (corner + 1) % 3, (corner + 2) % 3
+    w = np.stack([F[fidx, k1], F[fidx, k2]], axis=1)
+    # |u w0| is opposite corner k2, |u w1| opposite k1, |w0 w1| opposite the corner itself
+    l2 = np.stack([L2[fidx, k2], L2[fidx, k1], L2[fidx, corner]], axis=1)
+    order = np.argsort(owner, kind="stable")
     ptr = np.zeros(n_vertices + 1, np.int64)
-    np.cumsum(counts, out=ptr[1:])
-    idx = (np.argsort(flat, kind="stable") // 3).astype(np.int64)
-    return ptr, idx
+    np.cumsum(np.bincount(owner, minlength=n_vertices), out=ptr[1:])
+    return ptr, np.ascontiguousarray(w[order]), np.ascontiguousarray(l2[order])
 
 
 def opposite_edge_lengths2(vertices: np.ndarray, faces: np.ndarray) -> np.ndarray:

@@ -34,7 +34,7 @@ from scipy.spatial import Delaunay
 from .._log import logger
 from ..errors import InputError
 from .intrinsic import intrinsic_delaunay
-from .fmm import DEFAULT_REACH, fmm_distance_rows, free_vertices, opposite_edge_lengths2, vertex_faces
+from .fmm import DEFAULT_REACH, corner_incidence, fmm_distance_rows, free_vertices, opposite_edge_lengths2
 
 METHODS = ("fmm", "exact", "heat")
 
@@ -180,8 +180,7 @@ class GeodesicSolver:
             self._free = free_vertices(V, F)
             faces, lengths, flips = intrinsic_delaunay(F, np.sqrt(opposite_edge_lengths2(V, F)))
             logger.debug("intrinsic Delaunay: %d flips", flips)
-            self._fmm_faces, self._len2 = faces, lengths**2
-            self._ptr, self._idx = vertex_faces(faces, len(V))
+            self._incidence = corner_incidence(faces, lengths**2, len(V))
 
     def rows(self, idx) -> np.ndarray:
         """(len(idx), n) distances from the samples ``idx`` to every sample."""
@@ -191,8 +190,8 @@ class GeodesicSolver:
             import numba
 
             numba.set_num_threads(min(self.workers, numba.config.NUMBA_NUM_THREADS))
-            return fmm_distance_rows(self._fmm_faces, self._len2, self._ptr, self._idx, self._free,
-                                     DEFAULT_REACH, sources, self.sample_vertex)
+            return fmm_distance_rows(*self._incidence, self._free, DEFAULT_REACH, sources,
+                                     self.sample_vertex)
         if self.workers == 1:
             if self._local is None:
                 self._local = _make_backend(self.method, self.vertices, self.faces, self.sample_vertex,

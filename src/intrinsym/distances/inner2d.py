@@ -15,8 +15,10 @@ degrees; with the region on the left of every ring, a right turn). So, with
 2. ``G = `` all-pairs shortest paths over the reflex visibility graph
    (Dijkstra, :func:`scipy.sparse.csgraph.shortest_path`);
 3. ``A(s, r) = min_{r' visible from s} |s - r'| + G(r', r)``;
-4. ``D(s, t) = |s - t|`` if ``t`` is visible from ``s``, otherwise
-   ``min_{r visible from t} A(s, r) + |r - t|``.
+4. ``D(s, t) = |s - t|`` if ``t`` is visible from ``s`` (the straight
+   segment is then the shortest path), otherwise
+   ``min_{r visible from t} A(s, r) + |r - t|`` (evaluated from both ends,
+   which makes the matrix symmetric bit for bit).
 
 The result is exact up to floating-point rounding. Steps 1, 3 and 4 are the
 hot loops and run in numba (parallel over rows).
@@ -25,8 +27,12 @@ Visibility is robust for image-traced polygons (many collinear vertices,
 segments that graze reflex vertices or run along edges): a segment is visible
 iff no boundary edge crosses it *properly* and, after splitting it at every
 boundary vertex lying on it, the midpoint of every piece lies in the closed
-region. Orientation tests treat ``|cross| <= COLLINEAR_RTOL * extent**2`` as
-zero (:data:`intrinsym.constants.COLLINEAR_RTOL`).
+region. Every predicate asks whether a point lies within
+``eps = COLLINEAR_RTOL * extent`` of a line (each cross product is compared
+with eps times the length of the vector spanning the line), so the tests are
+consistent with one another (:data:`intrinsym.constants.COLLINEAR_RTOL`).
+The computation runs about the bounding-box centre, which keeps the
+arithmetic error far below eps even for shapes far from the origin.
 """
 
 from __future__ import annotations
@@ -42,9 +48,6 @@ from ..errors import InputError
 
 __all__ = ["InnerDistanceSolver", "inner_distance_matrix", "reflex_vertices"]
 
-# Relative parameter slack along a segment: a boundary vertex this close (as a
-# fraction of the segment) to an endpoint counts as the endpoint itself.
-_T_EPS = 1e-12
 # Bounding-box culling margin, relative to the extent. Only an optimisation:
 # it is much wider than any tolerance used by the predicates.
 _BOX_MARGIN = 1e-6
@@ -57,12 +60,19 @@ _GRID_DENSITY = 1.0
 # ----------------------------------------------------------------------------
 
 
-# Geometry bundle passed to the kernels, built by _Geometry:
-#   geo = (ax, ay, bx, by, cell_ptr, cell_edges, fpar, ipar)
-# edges e run from (ax[e], ay[e]) to (bx[e], by[e]); a uniform grid lists the
-# edges near each cell (cell = iy * nx + ix), fpar = (gx, gy, h, tol, margin),
-# ipar = (nx, ny). The grid only prunes: every predicate is evaluated exactly
-# as it would be over all edges.
+# Geometry bundle passed to the kernels, built by _geometry:
+#   geo = (ax, ay, bx, by, elen, cell_ptr, cell_edges, fpar, ipar)
+# edges e run from (ax[e], ay[e]) to (bx[e], by[e]) with length elen[e]; a
+# uniform grid lists the edges near each cell (cell = iy * nx + ix),
+# fpar = (gx, gy, h, eps, margin), ipar = (nx, ny). The grid only prunes:
+# every predicate is evaluated exactly as it would be over all edges.
+#
+# Tolerance: every predicate is "is this point within eps of that line",
+# eps = COLLINEAR_RTOL * extent, a length. Each cross product is compared with
+# eps times the length of the vector that spans the line, so the on-segment,
+# proper-crossing, on-edge and cone tests all agree with each other; mixing
+# tolerances of different scales lets a segment slip past a vertex that its
+# midpoint test then finds "on the boundary".
 
 
 @njit(cache=True, inline="always")
@@ -143,13 +153,13 @@ def _build_grid(ax, ay, bx, by, gx, gy, h, nx, ny, margin):
 
 @njit(cache=True)
 def _in_closed(mx, my, geo, stamp, ctr):
-    """Point in the closed region: on an edge (within tol) or odd crossing number.
+    """Point in the closed region: within eps of an edge, or odd crossing number.
 
     The ray goes in +x, so only the cells of the point's row from its column
     on can hold edges it crosses.
     """
-    ax, ay, bx, by, cptr, cedge, fpar, ipar = geo
-    gx, gy, h, tol, margin = fpar[0], fpar[1], fpar[2], fpar[3], fpar[4]
+    ax, ay, bx, by, elen, cptr, cedge, fpar, ipar = geo
+    gx, gy, h, eps, margin = fpar[0], fpar[1], fpar[2], fpar[3], fpar[4]
     nx, ny = ipar[0], ipar[1]
     ctr[0] += 1
     cur = ctr[0]
@@ -170,9 +180,10 @@ def _in_closed(mx, my, geo, stamp, ctr):
             ex = x1 - x0
             ey = y1 - y0
             cr = ex * (my - y0) - ey * (mx - x0)
-            if abs(cr) <= tol:
+            tl = eps * elen[e]
+            if abs(cr) <= tl:
                 d = (mx - x0) * ex + (my - y0) * ey
-                if d >= -tol and d <= ex * ex + ey * ey + tol:
+                if d >= -tl and d <= ex * ex + ey * ey + tl:
                     return True
             if (y0 > my) != (y1 > my):
                 xi = x0 + (my - y0) * ex / ey
@@ -187,7 +198,8 @@ def _cone(k, dx, dy, cone, tol):
 
     ``cone[k] = (ax, ay, bx, by)``: vectors to the previous and next vertex.
     The region's exterior near a reflex vertex is the convex wedge spanned
-    by them.
+    by them. ``tol = eps * |(dx, dy)|``: "along an edge" means the neighbour
+    vertex is within eps of the segment's line.
     """
     c1 = cone[k, 0] * dy - cone[k, 1] * dx
     c2 = dx * cone[k, 3] - dy * cone[k, 2]
@@ -206,14 +218,17 @@ def _visible(px, py, pk, qx, qy, qk, cone, geo, buf, stamp, ctr):
     vertex, else -1. ``buf`` (float, >= number of edges), ``stamp`` (int,
     one per edge) and ``ctr`` (int, length 1) are per-thread scratch.
     """
-    ax, ay, bx, by, cptr, cedge, fpar, ipar = geo
-    gx, gy, h, tol, margin = fpar[0], fpar[1], fpar[2], fpar[3], fpar[4]
+    ax, ay, bx, by, elen, cptr, cedge, fpar, ipar = geo
+    gx, gy, h, eps, margin = fpar[0], fpar[1], fpar[2], fpar[3], fpar[4]
     nx, ny = ipar[0], ipar[1]
     dx = qx - px
     dy = qy - py
     L2 = dx * dx + dy * dy
     if L2 == 0.0:
         return True
+    Ld = math.sqrt(L2)
+    tol = eps * Ld  # cross(q - p, v - p) within this: v is within eps of the line
+    t_eps = eps / Ld  # a vertex within eps of an endpoint is that endpoint
     # Without any boundary contact the segment is wholly interior (both ends
     # are in the region); contact forces the piecewise midpoint test. At a
     # reflex endpoint the local cone settles the contact with the vertex itself.
@@ -256,8 +271,9 @@ def _visible(px, py, pk, qx, qy, qk, cone, geo, buf, stamp, ctr):
                 if s1 * s2 < 0:
                     ex = x1 - x0
                     ey = y1 - y0
-                    s3 = _sgn(ex * (py - y0) - ey * (px - x0), tol)
-                    s4 = _sgn(ex * (qy - y0) - ey * (qx - x0), tol)
+                    te = eps * elen[e]
+                    s3 = _sgn(ex * (py - y0) - ey * (px - x0), te)
+                    s4 = _sgn(ex * (qy - y0) - ey * (qx - x0), te)
                     if s3 * s4 < 0:
                         return False
                     if s3 == 0 or s4 == 0:
@@ -265,10 +281,10 @@ def _visible(px, py, pk, qx, qy, qk, cone, geo, buf, stamp, ctr):
                 if s1 == 0:
                     # Each vertex starts exactly one edge: every vertex is seen once.
                     t = ((x0 - px) * dx + (y0 - py) * dy) / L2
-                    if t > -_T_EPS and t < 1.0 + _T_EPS:
-                        if t <= _T_EPS:
+                    if t > -t_eps and t < 1.0 + t_eps:
+                        if t <= t_eps:
                             n0 += 1
-                        elif t >= 1.0 - _T_EPS:
+                        elif t >= 1.0 - t_eps:
                             n1 += 1
                         else:
                             touch = True
@@ -443,20 +459,21 @@ def _extent(rings) -> float:
     return float(np.hypot(*(allv.max(axis=0) - allv.min(axis=0))))
 
 
-def reflex_vertices(rings, tol: float | None = None, *, with_cones: bool = False):
+def reflex_vertices(rings, eps: float | None = None, *, with_cones: bool = False):
     """Vertices at which shortest paths may bend.
 
     Parameters
     ----------
     rings : list of (k, 2) arrays, outer counter-clockwise, holes clockwise.
-    tol : cross-product tolerance (default ``COLLINEAR_RTOL * extent**2``).
+    eps : distance under which a vertex counts as on the line through its
+        neighbours (default ``COLLINEAR_RTOL * extent``).
     with_cones : also return the cone data used by the visibility test.
 
     Returns
     -------
     ndarray, shape (R, 2)
         Strictly reflex vertices (right turns), plus the vertices whose turn
-        is within ``tol`` of straight but not exactly straight: keeping those
+        is within ``eps`` of straight but not exactly straight: keeping those
         as nodes means a path bending at a barely reflex vertex is never lost
         to the tolerance of the visibility predicates, while exactly collinear
         vertices (the bulk of a pixel contour's straight runs) never are bend
@@ -468,8 +485,8 @@ def reflex_vertices(rings, tol: float | None = None, *, with_cones: bool = False
         ``(prev - v, next - v)`` for each vertex.
     """
     rings = [np.asarray(r, dtype=np.float64) for r in rings]
-    if tol is None:
-        tol = COLLINEAR_RTOL * _extent(rings) ** 2
+    if eps is None:
+        eps = COLLINEAR_RTOL * _extent(rings)
     verts, kinds, cones = [], [], []
     for r in rings:
         prev = np.roll(r, 1, axis=0)
@@ -477,6 +494,8 @@ def reflex_vertices(rings, tol: float | None = None, *, with_cones: bool = False
         a = r - prev
         b = nxt - r
         cross = a[:, 0] * b[:, 1] - a[:, 1] * b[:, 0]
+        # |cross| / |next - prev| is the distance of the vertex from its chord
+        tol = eps * np.hypot(*(nxt - prev).T)
         strict = cross < -tol
         keep = strict | ((np.abs(cross) <= tol) & (cross != 0.0))
         verts.append(r[keep])
@@ -497,9 +516,10 @@ def _edges(rings):
             np.ascontiguousarray(b[:, 0]), np.ascontiguousarray(b[:, 1]))
 
 
-def _geometry(rings, tol: float, margin: float, density: float = _GRID_DENSITY):
+def _geometry(rings, eps: float, margin: float, density: float = _GRID_DENSITY):
     """The kernels' geometry bundle: edges plus a uniform grid over them."""
     ax, ay, bx, by = _edges(rings)
+    elen = np.hypot(bx - ax, by - ay)
     E = len(ax)
     allv = np.concatenate(rings, axis=0)
     lo = allv.min(axis=0) - 2 * margin
@@ -510,9 +530,9 @@ def _geometry(rings, tol: float, margin: float, density: float = _GRID_DENSITY):
     ny = int(max(1, min(np.ceil(H / h), 4 * E)))
     h = float(max(W / nx, H / ny))
     cptr, cedge = _build_grid(ax, ay, bx, by, float(lo[0]), float(lo[1]), h, nx, ny, margin)
-    fpar = np.array([lo[0], lo[1], h, tol, margin], dtype=np.float64)
+    fpar = np.array([lo[0], lo[1], h, eps, margin], dtype=np.float64)
     ipar = np.array([nx, ny], dtype=np.int64)
-    return (ax, ay, bx, by, cptr, cedge, fpar, ipar)
+    return (ax, ay, bx, by, elen, cptr, cedge, fpar, ipar)
 
 
 def _csr_from_mask(vis: np.ndarray, P: np.ndarray, Rv: np.ndarray):
@@ -570,11 +590,27 @@ class InnerDistanceSolver:
         Points not of shape (n, 2), non-finite, fewer than 2, or outside the
         region (the first such point is named).
 
+    Attributes
+    ----------
+    points : ndarray, shape (n, 2), read-only
+    n : int
+    reflex : ndarray, shape (R, 2), read-only
+        The graph's bend vertices (see :func:`reflex_vertices`).
+    n_reflex : int
+    extent : float
+        Bounding-box diagonal of the rings.
+
     Notes
     -----
-    Ling & Jacobs 2007; Xu et al. 2012, Sec. 3. Cost: visibility is
-    O((R + n)^2 E) for R reflex vertices and E edges, the min-plus products
-    O(n R deg) with deg the number of reflex vertices a point sees.
+    Ling & Jacobs 2007; Xu et al. 2012, Sec. 3. The rings are trusted to
+    form a valid polygon (a :class:`~intrinsym.shapes.Region2D` is validated
+    when built); only orientation is normalised here.
+
+    Cost: (R + n)^2 visibility tests, each touching the boundary edges in
+    the grid cells along the segment (a uniform grid of about one cell per
+    edge), then min-plus products of O(n R k) and O(n^2 k) for a point that
+    sees k reflex vertices. Measured on 2 cores: 500 points in MPEG-7
+    silhouettes of 200-700 vertices take 0.03-0.15 s in all.
     """
 
     def __init__(self, region_or_rings, points):
@@ -600,9 +636,9 @@ class InnerDistanceSolver:
         self._centre = centre
         self._rings = rings
         self.extent = _extent(rings)
-        self._tol = COLLINEAR_RTOL * self.extent**2
+        self._eps = COLLINEAR_RTOL * self.extent
         self._margin = _BOX_MARGIN * self.extent
-        self._geo = _geometry(rings, self._tol, self._margin)
+        self._geo = _geometry(rings, self._eps, self._margin)
         geo = self._geo
         inside = _inside_all(Pc, geo)
         if not inside.all():
@@ -615,7 +651,7 @@ class InnerDistanceSolver:
         self.points = P
         self._pc = Pc
         self.n = len(P)
-        Rv, Rk, cone = reflex_vertices(rings, self._tol, with_cones=True)
+        Rv, Rk, cone = reflex_vertices(rings, self._eps, with_cones=True)
         reflex = Rv + centre
         reflex.setflags(write=False)
         self.reflex = reflex
