@@ -110,12 +110,17 @@ def main() -> None:
     ap.add_argument("--ref-rows", type=int, default=200)
     ap.add_argument("--meshes", nargs="*", default=DEFAULT_MESHES)
     ap.add_argument("--regions", nargs="*", default=["2d/mpeg7/beetle-2.gif", "2d/mpeg7/horse-1.gif"])
+    ap.add_argument("--render", action="store_true", help="only rewrite the .md from an existing --out JSON")
     args = ap.parse_args()
+    if args.render:
+        Path(args.out).with_suffix(".md").write_text(markdown(json.loads(Path(args.out).read_text())))
+        return
     _log.set_progress(False)
     data = Path(args.data)
     if not data.exists():
         sys.exit(f"data folder {data} not found (set --data or INTRINSYM_DATA)")
-    results = {"date": time.strftime("%Y-%m-%d"), "machine": machine(), "command": " ".join(sys.argv),
+    results = {"date": time.strftime("%Y-%m-%d"), "machine": machine(),
+               "command": "python " + " ".join(sys.argv),
                "regions": [], "meshes": []}
     for rel in args.regions:
         print(rel, flush=True)
@@ -139,17 +144,18 @@ def markdown(r: dict) -> str:
     for g in r["regions"]:
         lines.append(f"| {g['shape']} | {g['polygon_vertices']} | {g['samples']} | "
                      f"{g['seconds_1core']:.2f} | {g['seconds_2core']:.2f} |")
-    lines += ["", "| mesh | vertices | samples | method | 1 core (s) | 2 cores (s) | mean err % | p99 err % "
-              "| max err % |", "|---|---:|---:|---|---:|---:|---:|---:|---:|"]
+    lines += ["", "| mesh | vertices | samples | method | 1 core (s) | 2 cores (s) | exact / this (2 cores) "
+              "| mean err % | p99 err % | max err % |", "|---|---:|---:|---|---:|---:|---:|---:|---:|---:|"]
     for m in r["meshes"]:
+        e = m["exact"]
         for method in ("fmm", "heat"):
             x = m[method]
+            ratio = e["seconds_full_2cores_est"] / x["seconds_2core"]
             lines.append(f"| {m['mesh']} | {m['vertices']} | {m['samples']} | {method} | "
-                         f"{x['seconds_1core']:.1f} | {x['seconds_2core']:.1f} | {x['mean_err_pct']:.3f} | "
-                         f"{x['p99_err_pct']:.3f} | {x['max_err_pct']:.3f} |")
-        e = m["exact"]
+                         f"{x['seconds_1core']:.1f} | {x['seconds_2core']:.1f} | {ratio:.0f}x | "
+                         f"{x['mean_err_pct']:.3f} | {x['p99_err_pct']:.3f} | {x['max_err_pct']:.3f} |")
         lines.append(f"| {m['mesh']} | {m['vertices']} | {m['samples']} | exact (MMP) | | "
-                     f"{e['seconds_full_2cores_est']:.0f} (est.) | reference | | |")
+                     f"{e['seconds_full_2cores_est']:.0f} (est.) | 1x | reference | | |")
     lines.append("")
     lines.append("Errors are |D - D_exact| over the exact rows, in % of the sample set's geodesic diameter L_X. "
                  "The exact full-matrix time is the time of its rows scaled to all n rows.")
