@@ -42,6 +42,93 @@ def _common() -> argparse.ArgumentParser:
     return p
 
 
+def _float(text: str) -> float:
+    try:
+        return float(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected a number, got {text!r}") from None
+
+
+def _detection_options(p: argparse.ArgumentParser) -> None:
+    from .detect import DEFAULTS as D
+
+    p.add_argument("--samples", "-n", type=_positive_int, default=None, metavar="N",
+                   help="samples (default 500 for 2D, 3000 for 3D, as in the paper)")
+    p.add_argument("--seed", type=_positive_int, default=0, help="random seed (default 0)")
+    g = p.add_argument_group("parameters of the paper (defaults: the paper's unless noted)")
+    g.add_argument("--eps-d", type=_float, default=D["eps_d"], help=f"criterion (1) tolerance (default {D['eps_d']})")
+    g.add_argument("--p-e", type=_float, default=D["p_e"], help=f"keep a voted set above p_e*N pairs (default {D['p_e']})")
+    g.add_argument("--p-t", type=_float, default=D["p_t"], help=f"stop voting at p_t*N pairs (default {D['p_t']})")
+    g.add_argument("--min-width", type=_float, default=D["min_width"],
+                   help=f"near-identity guard, in sample spacings (default {D['min_width']})")
+    g.add_argument("--tol", type=_float, default=D["tol"],
+                   help=f"absolute tolerance floor of (1), in sample spacings (default {D['tol']})")
+    g.add_argument("--bins", type=_positive_int, default=D["n_bins"], help=f"IDP bins l (default {D['n_bins']})")
+    g.add_argument("--sigma-b", type=_float, default=D["sigma_b"], help=f"IDP weight width (default {D['sigma_b']})")
+    g.add_argument("--ssm-affinity", choices=("local", "global"), default=D["ssm_affinity"],
+                   help=f"SSM kernel width: local scaling or one global width (default {D['ssm_affinity']})")
+    g.add_argument("--scm-sigma", type=_float, default=D["scm_sigma"], help=f"SCM kernel width (default {D['scm_sigma']})")
+    g.add_argument("--no-translation-bound", action="store_true", help="SCM without the translation upper bound")
+    p.add_argument("--method", choices=("auto", "fmm", "exact", "heat"), default="auto",
+                   help="3D geodesic method (default auto = fmm)")
+    p.add_argument("--workers", type=_positive_int, default=None, metavar="W", help="cores (default all)")
+    p.add_argument("--no-cache", action="store_true", help="neither read nor write the distance cache")
+
+
+def _run_detection(shape, args, folder: Path) -> int:
+    from .detect import detect
+    from .outputs import write_result
+
+    _check_seed(args.seed)
+    params = dict(eps_d=args.eps_d, p_e=args.p_e, p_t=args.p_t, min_width=args.min_width, tol=args.tol,
+                  n_bins=args.bins, sigma_b=args.sigma_b, ssm_affinity=args.ssm_affinity,
+                  scm_sigma=args.scm_sigma, translation_bound=not args.no_translation_bound)
+    if args.method != "auto" and shape.kind != "mesh":
+        raise InputError(f"--method {args.method} applies to meshes; this is a 2D region")
+    result = detect(shape, n_samples=args.samples, rng=args.seed, distance_method=args.method,
+                    workers=args.workers, cache=not args.no_cache, **params)
+    write_result(result, folder)
+    if not args.quiet:
+        print(summary(result, folder))
+    return 0
+
+
+def summary(result, folder) -> str:
+    """The one-screen summary printed at the end of a run."""
+    t = result.timings
+    lines = [f"{result.shape.get('kind')} {result.shape.get('source')}: {len(result.samples)} samples, "
+             f"{len(result.voting.pairs)} symmetric pairs in {result.voting.kept} sets, "
+             f"{len(result.scales)} scales (largest first)"]
+    for k, sc in enumerate(result.scales):
+        real = [s for s in sc.symmetries if not s.void]
+        sizes = ", ".join(str(len(s.samples)) for s in real) or "none"
+        lines.append(f"  scale {k}: {sc.scale:.4g}  {len(sc.pairs)} pairs, {len(real)} symmetries "
+                     f"(samples: {sizes}), {len(sc.symmetries) - len(real)} void")
+    lines.append("  time: " + ", ".join(f"{k} {v:.2f} s" for k, v in t.items()))
+    lines.append(f"wrote {Path(folder) / 'result.json'} and result.npz")
+    return "\n".join(lines)
+
+
+def _cmd_detect(args) -> int:
+    from .shapes import load_shape
+
+    folder = _check_output_folder(args.out)
+    shape = load_shape(args.input, largest_blob=args.largest_blob)
+    return _run_detection(shape, args, folder)
+
+
+def _check_output_folder(out: str) -> Path:
+    folder = Path(out)
+    if folder.exists() and not folder.is_dir():
+        raise InputError(f"--out {out!r} exists and is not a folder")
+    parent = folder.parent if str(folder.parent) else Path(".")
+    if not parent.is_dir():
+        raise InputError(f"output folder's parent {str(parent)!r} does not exist")
+    if not os.access(parent, os.W_OK) or (folder.exists() and not os.access(folder, os.W_OK)):
+        raise InputError(f"output folder {out!r} is not writable")
+    return folder
+
+
 def build_parser() -> argparse.ArgumentParser:
     common = _common()
     parser = _Parser(
@@ -76,16 +163,27 @@ def build_parser() -> argparse.ArgumentParser:
     d.add_argument("--largest-blob", action="store_true",
                    help="images with several foreground blobs: keep the largest")
 
+    det = sub.add_parser(
+        "detect", parents=[common],
+        help="detect multi-scale partial intrinsic symmetries; write DIR/result.json and result.npz",
+        description="Run the detector (Xu et al. 2012) on INPUT and write DIR/result.json and "
+                    "DIR/result.npz.",
+    )
+    det.add_argument("input", metavar="INPUT", help="mesh, silhouette image or polygon file")
+    det.add_argument("--out", "-o", required=True, metavar="DIR", help="output folder")
+    _detection_options(det)
+    det.add_argument("--largest-blob", action="store_true",
+                     help="images with several foreground blobs: keep the largest")
+
     demo = sub.add_parser(
         "demo", parents=[common],
         help="run the pipeline on a built-in shape (three figures on a base)",
-        description="Build the demo shape (three identical mirror-symmetric figures standing on a "
-                    "base), sample it and write its distances to DIR/distances.npz.",
+        description="Run the detector on the demo shape (three identical mirror-symmetric figures "
+                    "standing on a base) and write DIR/result.json and DIR/result.npz.",
     )
     demo.add_argument("--out", "-o", default="intrinsym-demo", metavar="DIR",
                       help="output folder (default ./intrinsym-demo)")
-    demo.add_argument("--samples", "-n", type=_positive_int, default=500, metavar="N")
-    demo.add_argument("--seed", type=_positive_int, default=0)
+    _detection_options(demo)
 
     i = sub.add_parser("info", parents=[common], help="describe a shape file (size, topology)")
     i.add_argument("input", metavar="INPUT")
@@ -162,27 +260,14 @@ def _check_seed(seed: int) -> None:
 
 
 def _cmd_demo(args) -> int:
-    from .distances import intrinsic_distances
-    from .sampling import sample_shape
     from .shapes.generate import figures_on_base
 
-    _check_seed(args.seed)
-    folder = Path(args.out)
-    if folder.exists() and not folder.is_dir():
-        raise InputError(f"--out {args.out!r} exists and is not a folder")
-    folder.mkdir(parents=True, exist_ok=True)
-    out = _check_output_path(str(folder / "distances.npz"), ".npz")
+    folder = _check_output_folder(args.out)
     shape = figures_on_base(3)
-    samples = sample_shape(shape, args.samples, rng=args.seed)
-    dist = intrinsic_distances(shape, samples, cache=False)
-    _write_npz_atomic(out, _distance_arrays(shape, samples, dist, shape.source, args.seed))
+    code = _run_detection(shape, args, folder)
     if not args.quiet:
-        print(f"demo shape: {shape.source}, area {shape.area:.1f}, {len(shape.outer)} polygon vertices")
-        print(f"{len(samples)} samples, inner distances in {dist.seconds:.2f} s, L_X = {dist.diameter:.2f}")
-        print(f"wrote {out}")
-        print("(symmetry detection is not implemented in this version yet: the demo runs "
-              "shapes -> sampling -> distances)")
-    return 0
+        print(f"demo shape: {shape.source} (three identical mirror-symmetric figures on a base)")
+    return code
 
 
 def _cmd_distances(args) -> int:
@@ -231,7 +316,8 @@ def main(argv: list[str] | None = None) -> int:
     if args.command is None:
         parser.print_help(sys.stderr)
         return 2
-    handler = {"demo": _cmd_demo, "distances": _cmd_distances, "info": _cmd_info}[args.command]
+    handler = {"demo": _cmd_demo, "detect": _cmd_detect, "distances": _cmd_distances,
+               "info": _cmd_info}[args.command]
     try:
         return handler(args)
     except InputError as exc:

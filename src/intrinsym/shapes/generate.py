@@ -16,6 +16,64 @@ from shapely.geometry import Point, box
 from .region2d import Region2D
 
 
+def _capsule(P, a, b, r):
+    """Signed distance of points P (..., 3) to the capsule of axis a-b and radius r."""
+    a, b = np.asarray(a, float), np.asarray(b, float)
+    ab = b - a
+    t = np.clip(((P - a) @ ab) / (ab @ ab), 0.0, 1.0)
+    return np.linalg.norm(P - (a + t[..., None] * ab), axis=-1) - r
+
+
+def _box(P, lo, hi):
+    lo, hi = np.asarray(lo, float), np.asarray(hi, float)
+    c, h = (lo + hi) / 2, (hi - lo) / 2
+    q = np.abs(P - c) - h
+    return np.linalg.norm(np.maximum(q, 0.0), axis=-1) + np.minimum(q.max(axis=-1), 0.0)
+
+
+def figures_on_base_mesh(n_figures: int = 3, spacing: float = 24.0, voxel: float = 0.6):
+    """A 3D version of :func:`figures_on_base`: figures of capsules on a slab.
+
+    The surface is the zero level set of a signed distance (union of a box and,
+    per figure, capsules for the stem, torso, two arms and a sphere for the
+    head), extracted by marching cubes at ``voxel`` resolution. Figures are
+    placed at whole-voxel offsets, so the copies are identical meshes up to
+    translation, and each figure is mirror-symmetric about its own plane
+    x = x0. Returns a :class:`~intrinsym.shapes.Mesh` (closed, genus 0).
+    """
+    from skimage.measure import marching_cubes
+
+    from .mesh import Mesh
+
+    if n_figures < 1:
+        raise ValueError(f"need at least one figure, got {n_figures}")
+    step = round(spacing / voxel) * voxel
+    width = n_figures * step
+    pad = 2 * voxel
+    # the grid is symmetric about every figure's plane: figure axes fall on grid nodes
+    xs = np.arange(-pad, width + pad + voxel / 2, voxel)
+    ys = np.arange(-5.0 - pad, 5.0 + pad + voxel / 2, voxel)
+    zs = np.arange(-pad, 24.0 + pad, voxel)
+    P = np.stack(np.meshgrid(xs, ys, zs, indexing="ij"), axis=-1)
+    sdf = _box(P, (0.0, -4.0, 0.0), (width, 4.0, 3.0))
+    for f in range(n_figures):
+        x0 = xs[np.argmin(np.abs(xs - (f + 0.5) * step))]
+        parts = [
+            _capsule(P, (x0, 0, 2.0), (x0, 0, 9.0), 1.2),            # stem
+            _capsule(P, (x0, 0, 9.0), (x0, 0, 16.0), 2.2),           # torso
+            _capsule(P, (x0, 0, 15.0), (x0 - 8.0, 0, 18.0), 0.9),    # left arm
+            _capsule(P, (x0, 0, 15.0), (x0 + 8.0, 0, 18.0), 0.9),    # right arm
+            np.linalg.norm(P - np.array([x0, 0, 19.5]), axis=-1) - 2.4,  # head
+        ]
+        sdf = np.minimum(sdf, np.minimum.reduce(parts))
+    # a level just off zero: the distance is exactly 0 at some grid nodes, where
+    # marching cubes would emit zero-area triangles
+    verts, faces, _, _ = marching_cubes(sdf, level=1e-3 * voxel, spacing=(voxel, voxel, voxel))
+    verts = verts + np.array([xs[0], ys[0], zs[0]])
+    return Mesh.from_arrays(verts, faces.astype(np.int64),
+                            source=f"figures_on_base_mesh(n_figures={n_figures})")
+
+
 def _figure(x0: float, base_top: float):
     """One mirror-symmetric figure (axis x = x0): stem, torso, two arms, head."""
     parts = [

@@ -1,0 +1,158 @@
+"""The whole detector: shapes -> samples -> distances -> voting -> scales -> symmetries (Fig. 3)."""
+
+from __future__ import annotations
+
+import time
+
+import numpy as np
+
+from ._log import logger
+from ._rng import as_generator
+from .errors import InputError
+from .results import DetectionResult, Scale, Symmetry
+
+#: the paper's values (Sec. 4, 5, 6, 7) unless a measurement said otherwise (see each docstring line)
+DEFAULTS = dict(
+    eps_d=0.03,          # Sec. 7
+    p_e=0.00003,         # Sec. 7: 0.003% of N
+    p_t=0.001,           # Sec. 7: 0.06%-0.1% of N
+    min_width=3.0,       # near-identity guard, in sample spacings h (not in the paper)
+    tol=0.0,             # absolute floor of criterion (1), in h (paper: none)
+    n_bins=10,           # l, Sec. 5
+    sigma_b=0.2,         # Sec. 5
+    ssm_affinity="local",  # Zelnik-Manor & Perona local scaling (K = 7), as the paper cites
+    ssm_neighbours=7,
+    scm_sigma=0.01,      # Sec. 6
+    scm_coverage=0.9,    # Sec. 6
+    scm_knn=12,          # translation bound neighbours (not in the paper)
+    translation_bound=True,
+    void_fraction=0.1,   # Sec. 6
+    k_max_scales=10,
+    k_max_symmetries=10,
+    max_rounds=20000,
+)
+
+
+def _check_parameters(p: dict) -> None:
+    for name in ("eps_d", "min_width", "sigma_b", "scm_sigma"):
+        if not (np.isfinite(p[name]) and p[name] > 0) and not (name == "min_width" and p[name] == 0):
+            raise InputError(f"{name} must be a positive number, got {p[name]!r}")
+    for name in ("p_e", "p_t", "scm_coverage", "void_fraction"):
+        if not (0 < p[name] <= 1):
+            raise InputError(f"{name} must be a fraction in (0, 1], got {p[name]!r}")
+    if p["tol"] < 0:
+        raise InputError(f"tol must be >= 0, got {p['tol']!r}")
+    for name in ("n_bins", "ssm_neighbours", "scm_knn", "k_max_scales", "k_max_symmetries", "max_rounds"):
+        if int(p[name]) != p[name] or p[name] < 1:
+            raise InputError(f"{name} must be a positive integer, got {p[name]!r}")
+    if p["ssm_affinity"] not in ("local", "global"):
+        raise InputError(f"ssm_affinity must be 'local' or 'global', got {p['ssm_affinity']!r}")
+
+
+def _affinity(dist: np.ndarray, how: str, K: int) -> np.ndarray:
+    from .clustering import gaussian_affinity, local_scaling_affinity
+
+    if how == "local":
+        return local_scaling_affinity(dist, K=min(K, len(dist) - 1))
+    off = dist[~np.eye(len(dist), dtype=bool)]
+    return gaussian_affinity(dist, float(np.median(off)) if len(off) else 1.0)
+
+
+def _cluster(affinity: np.ndarray, k_max: int, gen) -> np.ndarray:
+    from .clustering import self_tuning_spectral_clustering
+
+    m = len(affinity)
+    if m < 3:
+        return np.zeros(m, np.int64)
+    return self_tuning_spectral_clustering(affinity, k_max=min(k_max, m - 1), rng=gen).labels
+
+
+def scales_and_symmetries(D, positions, voting, spacing, p, gen, timings):
+    """Sec. 5 and 6 on arrays: profiles, SSM, scale clusters, then an SCM per scale."""
+    from .scales.emd import emd_hat_matrix
+    from .scales.idp import intrinsic_distance_profiles
+    from .symmetries import symmetry_correspondence
+
+    L = float(D.max())
+    M = len(voting.pairs)
+    t = time.perf_counter()
+    profiles = intrinsic_distance_profiles(D, voting.pairs, voting.support, voting.set_ptr,
+                                           voting.pairs[voting.set_members], L=L, n_bins=p["n_bins"],
+                                           sigma_b=p["sigma_b"])
+    ssm = emd_hat_matrix(profiles)
+    scale_labels = _cluster(_affinity(ssm, p["ssm_affinity"], p["ssm_neighbours"]), p["k_max_scales"], gen)
+    timings["ssm"] = time.perf_counter() - t
+    t = time.perf_counter()
+    widths = D[voting.pairs[:, 0], voting.pairs[:, 1]]
+    scales = []
+    for c in np.unique(scale_labels):
+        members = np.flatnonzero(scale_labels == c)
+        scm = symmetry_correspondence(D, positions, voting, members, sigma=p["scm_sigma"],
+                                      coverage=p["scm_coverage"], knn=p["scm_knn"],
+                                      translation_bound=p["translation_bound"])
+        labels = _cluster(scm.affinity, p["k_max_symmetries"], gen)
+        pairs = voting.pairs[members]
+        local = np.full(len(D), -1, np.int64)
+        local[scm.points] = np.arange(len(scm.points))
+        la, lb = labels[local[pairs[:, 0]]], labels[local[pairs[:, 1]]]
+        syms = []
+        for k in np.unique(labels):
+            cov = int(np.sum((la == k) & (lb == k)))
+            syms.append(Symmetry(samples=scm.points[labels == k], void=cov < p["void_fraction"] * len(scm.points),
+                                 coverage=cov))
+        syms.sort(key=lambda s: (s.void, -len(s.samples)))
+        scales.append(Scale(scale=float(np.median(widths[members])), pair_indices=members, pairs=pairs,
+                            points=scm.points, labels=labels, symmetries=tuple(syms)))
+    scales.sort(key=lambda s: -s.scale)
+    timings["scm"] = time.perf_counter() - t
+    return profiles, scale_labels, tuple(scales), M
+
+
+def detect(shape, *, n_samples: int | None = None, rng=None, distance_method: str | None = None,
+           workers: int | None = None, cache: bool = True, **parameters) -> DetectionResult:
+    """Multi-scale partial intrinsic symmetries of ``shape`` (Xu et al. 2012, Fig. 3).
+
+    Parameters
+    ----------
+    shape : a Mesh or Region2D.
+    n_samples : samples (default 500 in 2D, 3000 in 3D, as in Sec. 7).
+    rng : Generator, seed or None; the only source of randomness.
+    distance_method : 3D geodesic method (default ``fmm``).
+    parameters : any of :data:`DEFAULTS` (eps_d, p_e, p_t, min_width [h],
+        tol [h], n_bins (l), sigma_b, ssm_affinity, scm_sigma, scm_coverage,
+        scm_knn, translation_bound, void_fraction, k_max_scales, ...).
+    """
+    from .distances import intrinsic_distances
+    from .sampling import sample_shape
+    from .voting import vote
+
+    unknown = sorted(set(parameters) - set(DEFAULTS))
+    if unknown:
+        raise InputError(f"unknown parameter(s) {', '.join(unknown)}; expected some of {', '.join(DEFAULTS)}")
+    p = {**DEFAULTS, **parameters}
+    _check_parameters(p)
+    gen = as_generator(rng)
+    n = n_samples if n_samples is not None else (3000 if shape.kind == "mesh" else 500)
+    timings = {}
+    t0 = time.perf_counter()
+    samples = sample_shape(shape, n, rng=gen)
+    dist = intrinsic_distances(shape, samples, method=distance_method, workers=workers, cache=cache)
+    timings["distances"] = time.perf_counter() - t0
+    D = np.asarray(dist.matrix)
+    h = samples.spacing
+    t = time.perf_counter()
+    voting = vote(D, eps_d=p["eps_d"], p_e=p["p_e"], p_t=p["p_t"], min_width=p["min_width"] * h,
+                  tol=p["tol"] * h, max_rounds=p["max_rounds"], rng=gen)
+    timings["voting"] = time.perf_counter() - t
+    if len(voting.pairs) < 3:
+        raise InputError(f"voting found {len(voting.pairs)} symmetric pairs; nothing to cluster "
+                         "(the shape may have no partial symmetry at these tolerances)")
+    profiles, scale_labels, scales, _ = scales_and_symmetries(D, np.asarray(samples.positions), voting, h, p,
+                                                              gen, timings)
+    timings["total"] = time.perf_counter() - t0
+    logger.info("detected %d scales", len(scales))
+    return DetectionResult(shape=shape.describe(), samples=samples, diameter=float(dist.diameter),
+                           voting=voting, profiles=profiles, scale_labels=scale_labels, scales=scales,
+                           timings=timings, parameters={"n_samples": n, "distance_method": dist.method, **p},
+                           diagnostics={"voting_rounds": voting.rounds, "sets_kept": voting.kept,
+                                        "symmetric_pairs": len(voting.pairs)})

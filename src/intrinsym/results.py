@@ -1,0 +1,52 @@
+"""Frozen results of a detection run."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import numpy as np
+
+
+@dataclass(frozen=True, eq=False)
+class Symmetry:
+    """One detected partial symmetry: the samples of its domain (Sec. 3, "Output").
+
+    ``coverage`` is the number of the scale's symmetric pairs with both ends
+    in the domain; a domain is ``void`` when that is below the void fraction
+    (10%) of the scale cluster's points (Sec. 6).
+    """
+
+    samples: np.ndarray
+    void: bool
+    coverage: int
+
+
+@dataclass(frozen=True, eq=False)
+class Scale:
+    """One scale cluster (Sec. 5) and the symmetries found in it (Sec. 6).
+
+    ``scale`` is the median geodesic width d(p, q) of the cluster's pairs.
+    """
+
+    scale: float
+    pair_indices: np.ndarray
+    pairs: np.ndarray
+    points: np.ndarray
+    labels: np.ndarray
+    symmetries: tuple[Symmetry, ...]
+
+
+@dataclass(frozen=True, eq=False)
+class DetectionResult:
+    """Everything a run produced; see ``intrinsym.outputs`` for result.json."""
+
+    shape: dict
+    samples: object
+    diameter: float
+    voting: object
+    profiles: np.ndarray
+    scale_labels: np.ndarray
+    scales: tuple[Scale, ...]
+    timings: dict
+    parameters: dict
+    diagnostics: dict = field(default_factory=dict)

@@ -1,0 +1,181 @@
+"""The scale-aware symmetry correspondence matrix (SCM) of Sec. 6.
+
+For one scale cluster Phi_i: the dissimilarity S between its points starts at
+infinity; every representative <alpha, beta> whose supporting set lies more
+than ``coverage`` (0.9) inside Phi_i sets, for each pair {p, q} of its set,
+
+    S_pq = min(S_pq, D_f),   D_f = sqrt(mean_{pi in Sigma} max(delta(alpha, pi), delta(beta, pi))^2)   (eq. 2)
+
+Entries never set get the translation upper bound (below). Then S is shifted
+so its minimum is 0, bounded entrywise by the translation bounds, and turned
+into the affinity ``C = exp(-(S / (sigma S_max))^2)``.
+
+Translation upper bound: for points x_i, x_j, the translation t = x_j - x_i
+applied to the samples, the mutually closest points of X and X + t as a
+correspondence f, and D_t = sqrt(mean_p (d(x_i, p) - d(x_j, f(p)))^2): eq. (2)
+with alpha = {x_i, x_j} and only the first equation of (1). The second
+equation, d(x, y') = d(y, x'), holds for involutions; a translation is none,
+and with it even an exact translation of a flat grid would score > 0
+(tests/test_scm.py). A point whose
+translated position has no sample within half the translation length has no
+partner (at the boundary, the image falls off the shape). Only pairs of
+each point with its ``knn`` nearest neighbours get a bound (NOTES.md: O(n^2)
+translations otherwise; the kernel cannot see far pairs anyway), and the
+correspondence of a point is looked for among its own ``knn`` neighbours
+(a small translation moves a point next to where it was).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+from numba import njit, prange
+from scipy.spatial import cKDTree
+
+from ..voting.criterion import criterion_deviation
+
+
+@dataclass(frozen=True, eq=False)
+class SymmetryCorrespondence:
+    """The SCM of one scale cluster.
+
+    Attributes
+    ----------
+    points : (m,) sample indices of the scale cluster's points.
+    dissimilarity : (m, m) S after the shift and the bounds (inf where unknown).
+    affinity : (m, m) C, zero diagonal.
+    n_representatives : representatives that updated S.
+    """
+
+    points: np.ndarray
+    dissimilarity: np.ndarray
+    affinity: np.ndarray
+    n_representatives: int
+
+
+@njit(cache=True, parallel=True)
+def _translation_bounds(D, X, nbr):
+    m, k = nbr.shape
+    out = np.full((m, k), np.inf)
+    for a in prange(m):
+        for kk in range(k):
+            b = nbr[a, kk]
+            if b == a:
+                continue
+            t = X[b] - X[a]
+            total = 0.0
+            count = 0
+            for p in range(m):
+                # nearest to x_p + t among p and its neighbours
+                best = -1
+                bd = np.inf
+                for c in range(-1, k):
+                    q = p if c < 0 else nbr[p, c]
+                    dd = 0.0
+                    for r in range(X.shape[1]):
+                        v = X[q, r] - X[p, r] - t[r]
+                        dd += v * v
+                    if dd < bd:
+                        bd = dd
+                        best = q
+                # mutual: p must be the nearest to x_best - t among best and its neighbours
+                back = -1
+                bd = np.inf
+                for c in range(-1, k):
+                    q = best if c < 0 else nbr[best, c]
+                    dd = 0.0
+                    for r in range(X.shape[1]):
+                        v = X[q, r] - X[best, r] + t[r]
+                        dd += v * v
+                    if dd < bd:
+                        bd = dd
+                        back = q
+                # mutual, and the image lands near a sample (within half the
+                # translation): far-off "closest points" are no correspondence
+                if back != p or bd > 0.25 * (t @ t):
+                    continue
+                # how far f (a -> b, p -> f(p)) is from an isometry: |d(a, p) - d(f(a), f(p))|
+                dev = D[a, p] - D[b, best]
+                total += dev * dev
+                count += 1
+            if count > 0:
+                out[a, kk] = np.sqrt(total / count)
+    return out
+
+
+def translation_bounds(D_local: np.ndarray, X: np.ndarray, knn: int) -> tuple[np.ndarray, np.ndarray]:
+    """Upper bounds D_t for each point and its ``knn`` Euclidean neighbours.
+
+    Parameters
+    ----------
+    D_local : (m, m) intrinsic distances between the points.
+    X : (m, d) their positions (a translation is a rigid map of the embedding).
+    knn : neighbours per point.
+
+    Returns
+    -------
+    nbr : (m, knn) neighbour indices; bound : (m, knn) D_t (inf where no
+    mutual correspondence exists).
+    """
+    m = len(X)
+    k = min(knn, m - 1)
+    nbr = cKDTree(X).query(X, k=k + 1)[1][:, 1:].astype(np.int64)
+    bound = _translation_bounds(np.ascontiguousarray(D_local), np.ascontiguousarray(X, np.float64), nbr)
+    return nbr, bound
+
+
+def symmetry_correspondence(D: np.ndarray, positions: np.ndarray, voting, scale_members: np.ndarray, *,
+                            sigma: float = 0.01, coverage: float = 0.9, knn: int = 12,
+                            translation_bound: bool = True) -> SymmetryCorrespondence:
+    """The SCM of the scale cluster made of the pairs ``voting.pairs[scale_members]``.
+
+    Parameters
+    ----------
+    D : (n, n) distances between all samples. positions : (n, d) their coordinates.
+    voting : the :class:`~intrinsym.voting.Voting` result.
+    scale_members : indices into ``voting.pairs`` of the scale cluster Phi_i.
+    sigma : Gaussian width of the kernel, relative to S_max (paper: 0.01).
+    coverage : a representative counts when more than this share of its set is in Phi_i (paper: 0.9).
+    knn : neighbours per point that get a translation bound.
+    translation_bound : use the bound (the paper does); off for the ablation.
+    """
+    in_scale = np.zeros(len(voting.pairs), bool)
+    in_scale[scale_members] = True
+    points = np.unique(voting.pairs[scale_members])
+    m = len(points)
+    local = np.full(len(D), -1, np.int64)
+    local[points] = np.arange(m)
+    S = np.full((m, m), np.inf)
+    used = 0
+    for s in range(voting.n_sets):
+        members = voting.set_members[voting.set_ptr[s]:voting.set_ptr[s + 1]]
+        if in_scale[members].mean() <= coverage:
+            continue
+        sigma_pairs = voting.pairs[members]
+        alpha, beta = voting.representatives[s]
+        dev = np.maximum(criterion_deviation(D, alpha, sigma_pairs), criterion_deviation(D, beta, sigma_pairs))
+        d_f = float(np.sqrt(np.mean(dev**2)))
+        li, lj = local[sigma_pairs[:, 0]], local[sigma_pairs[:, 1]]
+        ok = (li >= 0) & (lj >= 0)
+        np.minimum.at(S, (li[ok], lj[ok]), d_f)
+        np.minimum.at(S, (lj[ok], li[ok]), d_f)
+        used += 1
+    finite = np.isfinite(S)
+    if finite.any():
+        S[finite] -= S[finite].min()
+    if translation_bound and m > 1:
+        nbr, bound = translation_bounds(D[np.ix_(points, points)], positions[points], knn)
+        rows = np.repeat(np.arange(m), nbr.shape[1])
+        cols = nbr.ravel()
+        b = bound.ravel()
+        np.minimum.at(S, (rows, cols), b)
+        np.minimum.at(S, (cols, rows), b)
+    np.fill_diagonal(S, 0.0)
+    finite = np.isfinite(S)
+    s_max = S[finite].max() if finite.any() else 0.0
+    C = np.zeros((m, m))
+    if s_max > 0:
+        C[finite] = np.exp(-((S[finite] / (sigma * s_max)) ** 2))
+    np.fill_diagonal(C, 0.0)
+    return SymmetryCorrespondence(points=points, dissimilarity=S, affinity=C, n_representatives=used)

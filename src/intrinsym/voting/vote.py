@@ -1,0 +1,154 @@
+"""Randomised two-pair voting for symmetric point pairs (paper, Sec. 4).
+
+Each round draws a pair alpha, then a pair beta among those satisfying
+criterion (1) with alpha, and collects Sigma = every pair satisfying (1) with
+both (alpha and beta included). Sigma is kept when ``|Sigma| > p_e * N``
+(N = n(n-1)/2); Phi, the union of the kept sets, grows until
+``|Phi| >= p_t * N``. Every kept Sigma is stored with its representative
+<alpha, beta>; a pair's supporting set is the largest Sigma containing it.
+
+Voting for one pair only (Fig. 6c) is available as ``scheme="one-pair"``
+(Sigma = the pairs satisfying (1) with alpha), for comparison.
+
+The near-identity guard: a pair {x, x'} with x' next to x satisfies (1) with
+every other such pair (the identity is an isometry), so pairs narrower than
+``min_width`` never vote nor get votes (NOTES.md, "Identity-like pairs").
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from .._log import logger, progress
+from .._rng import as_generator
+from ..errors import InputError
+from .criterion import filter_satisfying, pairs_satisfying
+
+
+@dataclass(frozen=True, eq=False)
+class Voting:
+    """The symmetric pairs Phi and their supporting sets.
+
+    Attributes
+    ----------
+    pairs : (M, 2) int64, Phi: sample pairs (i < j), sorted.
+    support : (M,) int64, index of each pair's supporting set (the largest
+        kept Sigma containing it).
+    set_ptr : (S + 1,) int64; set s holds ``set_members[set_ptr[s]:set_ptr[s+1]]``.
+    set_members : (total,) int64, indices into ``pairs`` of each set's pairs.
+    representatives : (S, 2, 2) int64, <alpha, beta> of each set.
+    rounds : voting rounds run; ``kept`` of them gave a set.
+    """
+
+    pairs: np.ndarray
+    support: np.ndarray
+    set_ptr: np.ndarray
+    set_members: np.ndarray
+    representatives: np.ndarray
+    rounds: int
+    kept: int
+    parameters: dict = field(default_factory=dict)
+
+    @property
+    def n_sets(self) -> int:
+        return len(self.set_ptr) - 1
+
+    def set_pairs(self, s: int) -> np.ndarray:
+        """(k, 2) sample pairs of set s."""
+        return self.pairs[self.set_members[self.set_ptr[s]:self.set_ptr[s + 1]]]
+
+    @property
+    def set_sizes(self) -> np.ndarray:
+        return np.diff(self.set_ptr)
+
+
+def _draw_pair(D, gen, min_width, tries=1000):
+    n = len(D)
+    for _ in range(tries):
+        i, j = gen.integers(n, size=2)
+        if i != j and D[i, j] >= min_width:
+            return (min(i, j), max(i, j))
+    return None
+
+
+def vote(D: np.ndarray, *, eps_d: float = 0.03, p_e: float = 0.00003, p_t: float = 0.001,
+         min_width: float = 0.0, tol: float = 0.0, scheme: str = "two-pair", max_rounds: int = 20000,
+         rng=None) -> Voting:
+    """Symmetric point pairs of a distance matrix by randomised voting (Sec. 4).
+
+    Parameters
+    ----------
+    D : (n, n) symmetric intrinsic distance matrix.
+    eps_d : relative tolerance of criterion (1) (paper: 0.03).
+    p_e : a voted set is kept when it has more than ``p_e * N`` pairs (paper: 0.003%).
+    p_t : voting stops when Phi holds ``p_t * N`` pairs (paper: 0.06%-0.1%).
+    min_width : near-identity guard, in distance units: narrower pairs never count.
+    tol : absolute floor of the tolerance of (1), in distance units (paper: 0).
+    scheme : ``"two-pair"`` (the paper's) or ``"one-pair"`` (Fig. 6c, for comparison).
+    max_rounds : stop after this many rounds even if Phi is smaller than ``p_t * N``.
+    rng : Generator, seed or None.
+    """
+    if scheme not in ("two-pair", "one-pair"):
+        raise InputError(f"scheme must be 'two-pair' or 'one-pair', got {scheme!r}")
+    D = np.ascontiguousarray(D, dtype=np.float64)
+    gen = as_generator(rng)
+    n = len(D)
+    N = n * (n - 1) // 2
+    keep_above = p_e * N
+    target = max(1, int(np.ceil(p_t * N)))
+    sets: list[np.ndarray] = []
+    reps: list[tuple] = []
+    in_phi = np.zeros(0, np.int64)
+    phi_size = 0
+    rounds = 0
+    with progress(target, "voting", unit="pair") as bar:
+        while phi_size < target and rounds < max_rounds:
+            rounds += 1
+            alpha = _draw_pair(D, gen, min_width)
+            if alpha is None:
+                break
+            first = pairs_satisfying(D, alpha, eps_d=eps_d, tol=tol, min_width=min_width)
+            if scheme == "one-pair":
+                beta = alpha
+                sigma = first
+            else:
+                # beta: any pair agreeing with alpha, alpha itself excluded
+                not_alpha = ~((first[:, 0] == alpha[0]) & (first[:, 1] == alpha[1]))
+                choices = first[not_alpha]
+                if len(choices) == 0:
+                    continue
+                beta = tuple(int(v) for v in choices[gen.integers(len(choices))])
+                sigma = filter_satisfying(D, first, beta, eps_d=eps_d, tol=tol)
+            sigma = np.unique(np.vstack([sigma, [alpha], [beta]]), axis=0)
+            if len(sigma) <= keep_above:
+                continue
+            sets.append(sigma)
+            reps.append((alpha, beta))
+            codes = sigma[:, 0] * n + sigma[:, 1]
+            in_phi = np.union1d(in_phi, codes)
+            bar.update(min(len(in_phi), target) - min(phi_size, target))
+            phi_size = len(in_phi)
+    logger.info("voting: %d rounds, %d sets kept, |Phi| = %d (target %d)", rounds, len(sets), phi_size, target)
+    return _assemble(sets, reps, in_phi, n, rounds,
+                     dict(eps_d=eps_d, p_e=p_e, p_t=p_t, min_width=min_width, tol=tol, scheme=scheme,
+                          max_rounds=max_rounds))
+
+
+def _assemble(sets, reps, codes, n, rounds, parameters) -> Voting:
+    pairs = np.stack([codes // n, codes % n], axis=1).astype(np.int64) if len(codes) else np.zeros((0, 2), np.int64)
+    sizes = np.array([len(s) for s in sets], np.int64)
+    set_ptr = np.zeros(len(sets) + 1, np.int64)
+    np.cumsum(sizes, out=set_ptr[1:])
+    members = (np.concatenate([np.searchsorted(codes, s[:, 0] * n + s[:, 1]) for s in sets]).astype(np.int64)
+               if sets else np.zeros(0, np.int64))
+    owner = np.repeat(np.arange(len(sets)), sizes)
+    # the largest set containing each pair: order members by (pair, set size) and keep the last
+    support = np.full(len(pairs), -1, np.int64)
+    if len(members):
+        order = np.lexsort((sizes[owner], members))
+        support[members[order]] = owner[order]
+    reps_arr = np.array(reps, np.int64).reshape(-1, 2, 2)
+    return Voting(pairs=pairs, support=support, set_ptr=set_ptr, set_members=members,
+                  representatives=reps_arr, rounds=rounds, kept=len(sets), parameters=parameters)

@@ -1,0 +1,29 @@
+"""The translation upper bound and the SCM (paper, Sec. 6)."""
+
+import numpy as np
+
+from intrinsym.symmetries import translation_bounds
+
+
+def test_translation_of_a_grid_is_an_isometry():
+    # on a flat grid a translation by a grid step maps the grid onto itself:
+    # the mutually closest points are the translated ones and D_t = 0
+    xs = np.arange(12.0)
+    X = np.stack(np.meshgrid(xs, xs), -1).reshape(-1, 2)
+    D = np.linalg.norm(X[:, None] - X[None], axis=2)
+    nbr, bound = translation_bounds(D, X, knn=4)
+    interior = ((X > 0.5) & (X < 10.5)).all(axis=1)
+    steps = np.abs(X[nbr] - X[:, None]).sum(axis=2)  # 1 for an axis step
+    sel = interior[:, None] & (steps == 1)
+    assert sel.sum() == 4 * interior.sum()
+    np.testing.assert_allclose(bound[sel], 0, atol=1e-12)
+
+
+def test_translation_bound_grows_when_the_map_is_not_an_isometry():
+    # a bent strip: translating along the bend is not intrinsic, D_t > 0
+    rng = np.random.default_rng(0)
+    X = rng.uniform(0, 10, (200, 2))
+    D = np.linalg.norm(X[:, None] - X[None], axis=2) * (1 + 0.3 * (X[:, None, 0] + X[None, :, 0]) / 20)
+    _, bound = translation_bounds(D, X, knn=6)
+    assert np.isfinite(bound).mean() > 0.9
+    assert np.nanmedian(np.where(np.isfinite(bound), bound, np.nan)) > 0.01

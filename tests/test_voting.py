@@ -1,0 +1,92 @@
+"""Criterion (1) and two-pair voting (paper, Sec. 3-4)."""
+
+import numpy as np
+import pytest
+
+from intrinsym import InputError
+from intrinsym.voting import criterion_deviation, pairs_satisfying, vote
+
+
+def _brute(D, x, xp, eps, tol=0.0, min_width=0.0):
+    n = len(D)
+    out = []
+    for i in range(n):
+        for j in range(i + 1, n):
+            if D[i, j] < min_width:
+                continue
+            a1, b1, a2, b2 = D[x, i], D[xp, j], D[x, j], D[i, xp]
+            if abs(a1 - b1) < eps * max(a1, b1) + tol and abs(a2 - b2) < eps * max(a2, b2) + tol:
+                out.append((i, j))
+    return np.array(out, np.int64).reshape(-1, 2)
+
+
+def _random_D(n, seed, dim=2):
+    P = np.random.default_rng(seed).normal(size=(n, dim))
+    return np.linalg.norm(P[:, None] - P[None], axis=2)
+
+
+@pytest.mark.parametrize("eps, tol, mw", [(0.03, 0.0, 0.0), (0.1, 0.05, 0.3), (0.2, 0.0, 1.0)])
+def test_criterion_matches_brute_force(eps, tol, mw):
+    D = _random_D(60, 0)
+    for x, xp in [(0, 1), (5, 17), (40, 3)]:
+        got = pairs_satisfying(D, (x, xp), eps_d=eps, tol=tol, min_width=mw)
+        np.testing.assert_array_equal(got, _brute(D, x, xp, eps, tol, mw))
+
+
+def test_criterion_is_label_free():
+    D = _random_D(50, 1)
+    a = pairs_satisfying(D, (3, 9), eps_d=0.1)
+    b = pairs_satisfying(D, (9, 3), eps_d=0.1)
+    np.testing.assert_array_equal(a, b)
+    pi = np.array([[1, 2], [4, 7], [10, 30]])
+    np.testing.assert_allclose(criterion_deviation(D, (3, 9), pi), criterion_deviation(D, (9, 3), pi[:, ::-1]))
+
+
+def test_mirror_pairs_agree_with_each_other():
+    # points of a mirror-symmetric set: every mirror pair satisfies (1) with
+    # every other (Lemma 1 with f the reflection), exactly
+    rng = np.random.default_rng(2)
+    half = rng.uniform(0.2, 1.0, (30, 2))
+    P = np.r_[half, half * [-1, 1]]
+    D = np.linalg.norm(P[:, None] - P[None], axis=2)
+    mirror = {(i, i + 30) for i in range(30)}
+    got = {tuple(p) for p in pairs_satisfying(D, (0, 30), eps_d=1e-9)}
+    assert mirror - {(0, 30)} <= got
+    assert np.allclose(criterion_deviation(D, (0, 30), np.array(sorted(mirror))), 0, atol=1e-12)
+
+
+def test_voting_finds_the_mirror_symmetry():
+    rng = np.random.default_rng(3)
+    half = rng.uniform(0.2, 1.0, (40, 2))
+    P = np.r_[half, half * [-1, 1]]
+    D = np.linalg.norm(P[:, None] - P[None], axis=2)
+    v = vote(D, eps_d=0.01, p_e=0.005, p_t=0.012, min_width=0.2, rng=0)
+    mirror = {(i, i + 40) for i in range(40)}
+    found = {tuple(p) for p in v.pairs}
+    assert len(mirror & found) >= 20
+    # every set contains its representatives, supports are the largest sets
+    for s in range(v.n_sets):
+        members = {tuple(p) for p in v.set_pairs(s)}
+        alpha, beta = map(tuple, v.representatives[s])
+        assert alpha in members and beta in members
+    sizes = v.set_sizes
+    for k in range(len(v.pairs)):
+        holders = [s for s in range(v.n_sets) if k in set(v.set_members[v.set_ptr[s]:v.set_ptr[s + 1]])]
+        assert sizes[v.support[k]] == max(sizes[holders])
+
+
+def test_guard_and_reproducibility():
+    D = _random_D(80, 4)
+    a = vote(D, eps_d=0.05, p_t=0.02, min_width=0.5, rng=7)
+    b = vote(D, eps_d=0.05, p_t=0.02, min_width=0.5, rng=7)
+    np.testing.assert_array_equal(a.pairs, b.pairs)
+    np.testing.assert_array_equal(a.representatives, b.representatives)
+    assert (D[a.pairs[:, 0], a.pairs[:, 1]] >= 0.5).all()
+
+
+def test_one_pair_scheme_and_errors():
+    D = _random_D(40, 5)
+    v = vote(D, eps_d=0.05, p_t=0.02, scheme="one-pair", rng=0)
+    assert (v.representatives[:, 0] == v.representatives[:, 1]).all()
+    with pytest.raises(InputError, match="scheme"):
+        vote(D, scheme="three-pair")
