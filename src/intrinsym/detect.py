@@ -30,6 +30,10 @@ DEFAULTS = dict(
     k_max_scales=10,
     k_max_symmetries=10,
     max_rounds=20000,
+    alpha_sampling="uniform",  # Sec. 4: a random pair
+    fresh_alpha=False,         # Sec. 4: any pair
+    beta_radius=None,          # (lo, hi) in h; Sec. 4: any beta
+    as_map=False,              # Sec. 4: sets as voted
 )
 
 
@@ -142,7 +146,10 @@ def detect(shape, *, n_samples: int | None = None, rng=None, distance_method: st
     h = samples.spacing
     t = time.perf_counter()
     voting = vote(D, eps_d=p["eps_d"], p_e=p["p_e"], p_t=p["p_t"], min_width=p["min_width"] * h,
-                  tol=p["tol"] * h, max_rounds=p["max_rounds"], rng=gen)
+                  tol=p["tol"] * h, max_rounds=p["max_rounds"], alpha_sampling=p["alpha_sampling"],
+                  fresh_alpha=p["fresh_alpha"],
+                  beta_radius=None if p["beta_radius"] is None else (p["beta_radius"][0] * h, p["beta_radius"][1] * h),
+                  as_map=p["as_map"], rng=gen)
     timings["voting"] = time.perf_counter() - t
     if len(voting.pairs) < 3:
         raise InputError(f"voting found {len(voting.pairs)} symmetric pairs; nothing to cluster "

@@ -105,3 +105,22 @@ def figures_on_base(n_figures: int = 3, spacing: float = 24.0) -> Region2D:
     outer = np.asarray(region.exterior.coords)[:-1]
     holes = [np.asarray(r.coords)[:-1] for r in region.interiors]
     return Region2D.from_polygon(outer, holes, source=f"figures_on_base(n_figures={n_figures})")
+
+
+def figure_index(points: np.ndarray, n_figures: int = 3, spacing: float = 24.0, voxel: float | None = None) -> np.ndarray:
+    """Ground truth of the generated scenes: 0 on the base, k on figure k (1-based).
+
+    2D (:func:`figures_on_base`): the base is y < 4. 3D
+    (:func:`figures_on_base_mesh`, give its ``voxel``): the base is z < 3.
+    A figure owns the points above the base within its horizontal span.
+    """
+    P = np.asarray(points, float)
+    if voxel is None:
+        height, step = P[:, 1], spacing
+        top = 4.0
+    else:
+        # the extracted surface lies a hair off the slab's top face: a voxel of margin
+        height, step = P[:, 2], round(spacing / voxel) * voxel
+        top = 3.0 + voxel
+    k = np.clip(np.floor(P[:, 0] / step).astype(int), 0, n_figures - 1) + 1
+    return np.where(height > top + 1e-9, k, 0)

@@ -121,3 +121,51 @@ def criterion_deviation(D: np.ndarray, pair, pairs: np.ndarray) -> np.ndarray:
     if len(pairs) == 0:
         return np.empty(0)
     return _deviation(D, int(pair[0]), int(pair[1]), np.ascontiguousarray(pairs, np.int64))
+
+
+@njit(cache=True)
+def _agreement(D, pairs, eps, tol):
+    m = pairs.shape[0]
+    count = np.zeros(m, np.int64)
+    for a in range(m):
+        x = pairs[a, 0]
+        xp = pairs[a, 1]
+        for b in range(a + 1, m):
+            i = pairs[b, 0]
+            j = pairs[b, 1]
+            if _passes(D[x, i], D[xp, j], D[x, j], D[xp, i], eps, tol):
+                count[a] += 1
+                count[b] += 1
+    return count
+
+
+def as_partial_map(D, sigma: np.ndarray, alpha, beta, *, eps_d: float, tol: float = 0.0,
+                   min_agreement: float = 0.5) -> np.ndarray:
+    """Reduce a voted set to a consistent partial involution.
+
+    Sec. 6 reads a supporting set as the self-map f^{alpha,beta}; a map gives
+    each point one image. A set can however be *degenerate*: when x and x'
+    reach the rest of the shape through one bottleneck (a stem, a limb's
+    root) at equal distance, (1) reduces to "y and y' are equidistant from
+    the bottleneck", which thousands of unrelated pairs satisfy. So: (a)
+    greedy one-to-one matching, best pairs first (smallest max(delta(alpha,
+    pi), delta(beta, pi))); (b) keep the matched pairs that satisfy (1) with
+    at least ``min_agreement`` of the others -- the pairs of a true involution
+    all do (Lemma 1), those of a degenerate set mostly do not.
+    """
+    if len(sigma) == 0:
+        return sigma
+    dev = np.maximum(criterion_deviation(D, alpha, sigma), criterion_deviation(D, beta, sigma))
+    order = np.argsort(dev, kind="stable")
+    used = np.zeros(len(D), bool)
+    keep = []
+    for k in order:
+        i, j = sigma[k]
+        if not used[i] and not used[j]:
+            used[i] = used[j] = True
+            keep.append(k)
+    matched = np.ascontiguousarray(sigma[np.sort(np.array(keep, np.int64))])
+    if len(matched) < 3:
+        return matched
+    agree = _agreement(D, matched, float(eps_d), float(tol))
+    return matched[agree >= min_agreement * (len(matched) - 1)]

@@ -24,7 +24,7 @@ import numpy as np
 from .._log import logger, progress
 from .._rng import as_generator
 from ..errors import InputError
-from .criterion import filter_satisfying, pairs_satisfying
+from .criterion import as_partial_map, filter_satisfying, pairs_satisfying
 
 
 @dataclass(frozen=True, eq=False)
@@ -73,9 +73,39 @@ def _draw_pair(D, gen, min_width, tries=1000):
     return None
 
 
+class _WidthStratified:
+    """Draw pairs with a width spread evenly over [min_width, L_X].
+
+    Uniform pair sampling follows the width distribution of all pairs, where
+    long pairs vastly outnumber short ones, so a small symmetry (a limb's,
+    one figure's) is almost never drawn before p_t is reached. Drawing a
+    width bin first, then a pair in it, gives every scale its chance.
+    """
+
+    def __init__(self, D, min_width, bins=32):
+        iu = np.triu_indices(len(D), 1)
+        w = D[iu]
+        keep = w >= min_width
+        self.i, self.j, w = iu[0][keep], iu[1][keep], w[keep]
+        order = np.argsort(w, kind="stable")
+        self.i, self.j, w = self.i[order], self.j[order], w[order]
+        edges = np.linspace(w[0], w[-1], bins + 1) if len(w) else np.zeros(1)
+        self.starts = np.searchsorted(w, edges[:-1], side="left")
+        self.ends = np.searchsorted(w, edges[1:], side="right")
+        self.nonempty = np.flatnonzero(self.ends > self.starts)
+
+    def __call__(self, gen):
+        if len(self.nonempty) == 0:
+            return None
+        b = self.nonempty[gen.integers(len(self.nonempty))]
+        k = gen.integers(self.starts[b], self.ends[b])
+        return (int(self.i[k]), int(self.j[k]))
+
+
 def vote(D: np.ndarray, *, eps_d: float = 0.03, p_e: float = 0.00003, p_t: float = 0.001,
          min_width: float = 0.0, tol: float = 0.0, scheme: str = "two-pair", max_rounds: int = 20000,
-         rng=None) -> Voting:
+         alpha_sampling: str = "uniform", fresh_alpha: bool = False, beta_radius=None,
+         as_map: bool = False, rng=None) -> Voting:
     """Symmetric point pairs of a distance matrix by randomised voting (Sec. 4).
 
     Parameters
@@ -88,10 +118,20 @@ def vote(D: np.ndarray, *, eps_d: float = 0.03, p_e: float = 0.00003, p_t: float
     tol : absolute floor of the tolerance of (1), in distance units (paper: 0).
     scheme : ``"two-pair"`` (the paper's) or ``"one-pair"`` (Fig. 6c, for comparison).
     max_rounds : stop after this many rounds even if Phi is smaller than ``p_t * N``.
+    alpha_sampling : ``"uniform"`` (the paper: a random pair) or
+        ``"width-stratified"`` (a random width bin, then a random pair in it).
+    fresh_alpha : draw alpha only among pairs not yet in Phi (the paper draws any pair).
+    beta_radius : (lo, hi) in distance units: draw beta among the candidates
+        whose pair-to-pair distance to alpha lies in [lo, hi] (the paper: any
+        candidate, None).
+    as_map : reduce each voted set to a consistent partial involution
+        (:func:`~.criterion.as_partial_map`) before the p_e test.
     rng : Generator, seed or None.
     """
     if scheme not in ("two-pair", "one-pair"):
         raise InputError(f"scheme must be 'two-pair' or 'one-pair', got {scheme!r}")
+    if alpha_sampling not in ("uniform", "width-stratified"):
+        raise InputError(f"alpha_sampling must be 'uniform' or 'width-stratified', got {alpha_sampling!r}")
     D = np.ascontiguousarray(D, dtype=np.float64)
     gen = as_generator(rng)
     n = len(D)
@@ -103,12 +143,22 @@ def vote(D: np.ndarray, *, eps_d: float = 0.03, p_e: float = 0.00003, p_t: float
     in_phi = np.zeros(0, np.int64)
     phi_size = 0
     rounds = 0
+    draw = (_WidthStratified(D, min_width) if alpha_sampling == "width-stratified"
+            else (lambda g: _draw_pair(D, g, min_width)))
     with progress(target, "voting", unit="pair") as bar:
         while phi_size < target and rounds < max_rounds:
             rounds += 1
-            alpha = _draw_pair(D, gen, min_width)
+            alpha = draw(gen)
             if alpha is None:
                 break
+            if fresh_alpha and len(in_phi):
+                # alpha among pairs no kept set explains yet, so later rounds look elsewhere
+                for _ in range(100):
+                    code = alpha[0] * n + alpha[1]
+                    k = np.searchsorted(in_phi, code)
+                    if k >= len(in_phi) or in_phi[k] != code:
+                        break
+                    alpha = draw(gen)
             first = pairs_satisfying(D, alpha, eps_d=eps_d, tol=tol, min_width=min_width)
             if scheme == "one-pair":
                 beta = alpha
@@ -119,9 +169,22 @@ def vote(D: np.ndarray, *, eps_d: float = 0.03, p_e: float = 0.00003, p_t: float
                 choices = first[not_alpha]
                 if len(choices) == 0:
                     continue
+                if beta_radius is not None:
+                    # a beta near alpha (pair-to-pair distance of Sec. 5) pins down
+                    # alpha's own symmetry; far candidates mostly belong to others
+                    x, xp = alpha
+                    i, j = choices[:, 0], choices[:, 1]
+                    near = np.minimum(D[x, i] + D[xp, j], D[x, j] + D[xp, i]) / 2
+                    close = (near >= beta_radius[0]) & (near <= beta_radius[1])
+                    if close.any():
+                        choices = choices[close]
                 beta = tuple(int(v) for v in choices[gen.integers(len(choices))])
                 sigma = filter_satisfying(D, first, beta, eps_d=eps_d, tol=tol)
             sigma = np.unique(np.vstack([sigma, [alpha], [beta]]), axis=0)
+            if as_map:
+                sigma = as_partial_map(D, sigma, alpha, beta, eps_d=eps_d, tol=tol)
+                if not ((sigma == alpha).all(1).any() and (sigma == beta).all(1).any()):
+                    continue  # the representatives themselves did not survive: no consistent map
             if len(sigma) <= keep_above:
                 continue
             sets.append(sigma)
@@ -133,7 +196,8 @@ def vote(D: np.ndarray, *, eps_d: float = 0.03, p_e: float = 0.00003, p_t: float
     logger.info("voting: %d rounds, %d sets kept, |Phi| = %d (target %d)", rounds, len(sets), phi_size, target)
     return _assemble(sets, reps, in_phi, n, rounds,
                      dict(eps_d=eps_d, p_e=p_e, p_t=p_t, min_width=min_width, tol=tol, scheme=scheme,
-                          max_rounds=max_rounds))
+                          max_rounds=max_rounds, alpha_sampling=alpha_sampling, fresh_alpha=fresh_alpha,
+                          beta_radius=beta_radius, as_map=as_map))
 
 
 def _assemble(sets, reps, codes, n, rounds, parameters) -> Voting:

@@ -1,0 +1,97 @@
+"""The detection pipeline end to end: mechanics, determinism, parameters, outputs."""
+
+import json
+
+import numpy as np
+import pytest
+
+from intrinsym import InputError
+from intrinsym.cli import main
+from intrinsym.detect import detect
+from intrinsym.outputs import FORMAT
+from intrinsym.shapes.generate import figure_index, figures_on_base, figures_on_base_mesh
+
+
+@pytest.fixture(scope="module")
+def scene():
+    return figures_on_base(3)
+
+
+def _json_without_timings(folder):
+    d = json.loads((folder / "result.json").read_text())
+    d.pop("timings_s")
+    return d
+
+
+def test_result_structure(scene):
+    res = detect(scene, n_samples=300, rng=0, cache=False)
+    n = len(res.samples)
+    assert res.scales and all(a.scale >= b.scale for a, b in zip(res.scales, res.scales[1:]))
+    for sc in res.scales:
+        # a scale's symmetries partition its points, which are the ends of its pairs
+        pts = np.sort(np.concatenate([s.samples for s in sc.symmetries]))
+        np.testing.assert_array_equal(pts, np.unique(sc.pairs))
+        assert ((sc.pairs >= 0) & (sc.pairs < n)).all()
+        for s in sc.symmetries:
+            assert s.void == (s.coverage < 0.1 * len(sc.points))
+    assert set(res.timings) >= {"distances", "voting", "ssm", "scm", "total"}
+
+
+def test_same_seed_same_result_json(scene, tmp_path, capsys):
+    for name in ("a", "b"):
+        assert main(["demo", "--out", str(tmp_path / name), "-n", "250", "--seed", "3", "-q"]) == 0
+    a, b = _json_without_timings(tmp_path / "a"), _json_without_timings(tmp_path / "b")
+    assert a == b and a["format"] == FORMAT
+    assert main(["demo", "--out", str(tmp_path / "c"), "-n", "250", "--seed", "4", "-q"]) == 0
+    assert _json_without_timings(tmp_path / "c")["samples"] != a["samples"]
+
+
+def test_detect_cli_writes_both_files_and_a_summary(tmp_path, capsys):
+    src = tmp_path / "poly.json"
+    r = figures_on_base(2)
+    src.write_text(json.dumps({"outer": r.outer.tolist()}))
+    out = tmp_path / "res"
+    assert main(["detect", str(src), "--out", str(out), "-n", "200", "--p-t", "0.01"]) == 0
+    text = capsys.readouterr().out
+    assert "scales" in text and "result.json" in text
+    d = json.loads((out / "result.json").read_text())
+    assert d["parameters"]["p_t"] == 0.01 and len(d["samples"]["positions"]) == 200
+    z = np.load(out / "result.npz")
+    assert z["pairs"].shape[1] == 2 and len(z["scale_values"]) == len(d["scales"])
+    assert not list(tmp_path.glob(".res.*"))  # no temporary folder left
+
+
+@pytest.mark.parametrize("argv, pattern", [
+    (["--eps-d", "0"], "eps_d must be a positive"),
+    (["--eps-d", "-0.1"], "eps_d must be a positive"),
+    (["--p-e", "0"], "p_e must be a fraction"),
+    (["--p-t", "1.5"], "p_t must be a fraction"),
+    (["--sigma-b", "0"], "sigma_b must be a positive"),
+    (["--tol", "-1"], "tol must be >= 0"),
+    (["-n", "1"], "at least 2"),
+])
+def test_bad_parameters_are_one_line_errors(argv, pattern, tmp_path, capsys):
+    code = main(["demo", "--out", str(tmp_path / "o"), *argv])
+    err = capsys.readouterr().err
+    assert code == 2 and pattern in err and len(err.strip().splitlines()) == 1, err
+    assert not (tmp_path / "o" / "result.json").exists()
+
+
+def test_unknown_parameter(scene):
+    with pytest.raises(InputError, match="unknown parameter"):
+        detect(scene, n_samples=50, rng=0, epsilon=0.1)
+
+
+def test_generated_scenes_ground_truth():
+    r = figures_on_base(3)
+    pts = r.uniform_points(5000, np.random.default_rng(0))
+    lab = figure_index(pts)
+    # three figures of equal area, the base the rest
+    counts = np.bincount(lab, minlength=4)
+    assert abs(counts[1] - counts[2]) < 0.1 * counts[1] and abs(counts[2] - counts[3]) < 0.1 * counts[1]
+    m = figures_on_base_mesh(3)
+    t = m.topology()
+    assert t.n_components == 1 and t.is_closed and t.is_manifold
+    lab3 = figure_index(m.vertices, voxel=0.6)
+    c3 = np.bincount(lab3, minlength=4)
+    assert c3[1] == c3[2] == c3[3]  # identical copies, placed at whole-voxel offsets
