@@ -58,7 +58,10 @@ def _detection_options(p: argparse.ArgumentParser) -> None:
     g = p.add_argument_group("parameters of the paper (defaults: the paper's unless noted)")
     g.add_argument("--eps-d", type=_float, default=D["eps_d"], help=f"criterion (1) tolerance (default {D['eps_d']})")
     g.add_argument("--p-e", type=_float, default=D["p_e"], help=f"keep a voted set above p_e*N pairs (default {D['p_e']})")
-    g.add_argument("--p-t", type=_float, default=D["p_t"], help=f"stop voting at p_t*N pairs (default {D['p_t']})")
+    g.add_argument("--p-t", type=_float, default=D["p_t"],
+                   help="stop voting at p_t*N pairs (default: --pairs-per-sample instead)")
+    g.add_argument("--pairs-per-sample", type=_float, default=D["pairs_per_sample"],
+                   help=f"without --p-t, stop voting at this many pairs per sample (default {D['pairs_per_sample']})")
     g.add_argument("--min-width", type=_float, default=D["min_width"],
                    help=f"near-identity guard, in sample spacings (default {D['min_width']})")
     g.add_argument("--tol", type=_float, default=D["tol"],
@@ -80,7 +83,8 @@ def _run_detection(shape, args, folder: Path) -> int:
     from .outputs import write_result
 
     _check_seed(args.seed)
-    params = dict(eps_d=args.eps_d, p_e=args.p_e, p_t=args.p_t, min_width=args.min_width, tol=args.tol,
+    params = dict(eps_d=args.eps_d, p_e=args.p_e, p_t=args.p_t, pairs_per_sample=args.pairs_per_sample,
+                  min_width=args.min_width, tol=args.tol,
                   n_bins=args.bins, sigma_b=args.sigma_b, ssm_affinity=args.ssm_affinity,
                   scm_sigma=args.scm_sigma, translation_bound=not args.no_translation_bound)
     if args.method != "auto" and shape.kind != "mesh":

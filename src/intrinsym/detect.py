@@ -11,30 +11,54 @@ from ._rng import as_generator
 from .errors import InputError
 from .results import DetectionResult, Scale, Symmetry
 
-#: the paper's values (Sec. 4, 5, 6, 7) unless a measurement said otherwise (see each docstring line)
+#: Defaults. The paper's values (Sec. 4-7) where they are marked "paper"; the
+#: others were changed by measurement on the generated scenes (two and three
+#: figures on a base, 500 samples, seeds 0-2; ``python bench/detect_scenes.py``):
+#: with every paper value the best IoU with the figures together was 0.03-0.09
+#: and with each figure 0.00-0.08; with these defaults 0.32-0.48 and 0.00-0.76
+#: (short of the 0.5 goal: work in progress, see README and BENCHMARKS.md).
 DEFAULTS = dict(
-    eps_d=0.03,          # Sec. 7
-    p_e=0.00003,         # Sec. 7: 0.003% of N
-    p_t=0.001,           # Sec. 7: 0.06%-0.1% of N
-    min_width=3.0,       # near-identity guard, in sample spacings h (not in the paper)
-    tol=0.0,             # absolute floor of criterion (1), in h (paper: none)
-    n_bins=10,           # l, Sec. 5
-    sigma_b=0.2,         # Sec. 5
+    eps_d=0.03,          # paper (Sec. 7)
+    # Sampling makes a point's mirror image up to h/2 from the nearest sample, so
+    # two distances of a truly symmetric pair of pairs differ by up to ~h; a purely
+    # relative tolerance (eps_d * d) is below h for d < 33 h, and the short pairs of a
+    # figure's own symmetry never pass. Measured: a figure's mirror set had 4 own
+    # pairs at tol 0, 73 at tol 0.5 h.
+    tol=0.5,             # absolute floor of criterion (1), in sample spacings h (paper: 0)
+    p_e=0.0001,          # 0.01% of N (paper 0.003%: 3.7 pairs at n = 500, anything passes)
+    # p_t: None = pairs_per_sample * n pairs. The paper's 0.06-0.1% of N does not
+    # fit its own Table 1 (2,294 pairs at n = 500 is 1.8% of N; 6,045 at n = 3,260
+    # is 0.11%); pairs per sample is what stays steady there (3.5-4.6 in 2D,
+    # about 1.9 in 3D), and N grows as n^2, so a fixed fraction explodes in 3D.
+    p_t=None,
+    pairs_per_sample=4.0,
+    min_width=3.0,       # near-identity guard, in h (not in the paper)
+    # voting (Sec. 4): the paper draws alpha and beta uniformly
+    alpha_sampling="width-stratified",  # uniform draws almost never hit a figure's short pairs
+    fresh_alpha=True,    # alpha among pairs not yet in Phi
+    beta_radius=(2.0, 6.0),  # beta within 2-6 h of alpha (pair-to-pair distance)
+    # A set whose pairs reach the rest of the shape through one bottleneck (a
+    # stem) is degenerate: (1) then only asks y, y' to be equidistant from it.
+    # Measured: 2,426 pairs, 4 of them the figure's own. Reduced to a consistent
+    # map: 22 pairs, 21 the figure's own mirror pairs.
+    as_map=True,
+    n_bins=10,           # l, paper (Sec. 5)
+    sigma_b=0.2,         # paper (Sec. 5)
     ssm_affinity="local",  # Zelnik-Manor & Perona local scaling (K = 7), as the paper cites
     ssm_neighbours=7,
-    scm_sigma=0.01,      # Sec. 6
-    scm_coverage=0.9,    # Sec. 6
-    scm_knn=12,          # translation bound neighbours (not in the paper)
-    translation_bound=True,
-    void_fraction=0.1,   # Sec. 6
+    scm_sigma=0.1,       # paper 0.01: nearly all-zero SCM (NOTES.md); 0.1 measured better
+    scm_coverage=0.9,    # paper (Sec. 6)
+    scm_knn=12,          # translation-bound neighbours (not in the paper)
+    translation_bound=True,  # paper
+    void_fraction=0.1,   # paper (Sec. 6)
     k_max_scales=10,
     k_max_symmetries=10,
     max_rounds=20000,
-    alpha_sampling="uniform",  # Sec. 4: a random pair
-    fresh_alpha=False,         # Sec. 4: any pair
-    beta_radius=None,          # (lo, hi) in h; Sec. 4: any beta
-    as_map=False,              # Sec. 4: sets as voted
 )
+
+#: The paper's literal reading, for comparison: ``detect(shape, **PAPER)``.
+PAPER = dict(DEFAULTS, tol=0.0, p_e=0.00003, p_t=0.001, alpha_sampling="uniform", fresh_alpha=False,
+             beta_radius=None, as_map=False, scm_sigma=0.01)
 
 
 def _check_parameters(p: dict) -> None:
@@ -42,8 +66,12 @@ def _check_parameters(p: dict) -> None:
         if not (np.isfinite(p[name]) and p[name] > 0) and not (name == "min_width" and p[name] == 0):
             raise InputError(f"{name} must be a positive number, got {p[name]!r}")
     for name in ("p_e", "p_t", "scm_coverage", "void_fraction"):
+        if name == "p_t" and p[name] is None:
+            continue
         if not (0 < p[name] <= 1):
             raise InputError(f"{name} must be a fraction in (0, 1], got {p[name]!r}")
+    if not (np.isfinite(p["pairs_per_sample"]) and p["pairs_per_sample"] > 0):
+        raise InputError(f"pairs_per_sample must be a positive number, got {p['pairs_per_sample']!r}")
     if p["tol"] < 0:
         raise InputError(f"tol must be >= 0, got {p['tol']!r}")
     for name in ("n_bins", "ssm_neighbours", "scm_knn", "k_max_scales", "k_max_symmetries", "max_rounds"):
@@ -101,7 +129,9 @@ def scales_and_symmetries(D, positions, voting, spacing, p, gen, timings):
         la, lb = labels[local[pairs[:, 0]]], labels[local[pairs[:, 1]]]
         syms = []
         for k in np.unique(labels):
-            cov = int(np.sum((la == k) & (lb == k)))
+            # pairs touching the cluster: an inter-object symmetry (figure 1 <-> figure 3)
+            # may be split into one cluster per object, each still covered by the pairs
+            cov = int(np.sum((la == k) | (lb == k)))
             syms.append(Symmetry(samples=scm.points[labels == k], void=cov < p["void_fraction"] * len(scm.points),
                                  coverage=cov))
         syms.sort(key=lambda s: (s.void, -len(s.samples)))
@@ -145,7 +175,9 @@ def detect(shape, *, n_samples: int | None = None, rng=None, distance_method: st
     D = np.asarray(dist.matrix)
     h = samples.spacing
     t = time.perf_counter()
-    voting = vote(D, eps_d=p["eps_d"], p_e=p["p_e"], p_t=p["p_t"], min_width=p["min_width"] * h,
+    N = n * (n - 1) / 2
+    p_t = p["p_t"] if p["p_t"] is not None else min(1.0, p["pairs_per_sample"] * n / N)
+    voting = vote(D, eps_d=p["eps_d"], p_e=p["p_e"], p_t=p_t, min_width=p["min_width"] * h,
                   tol=p["tol"] * h, max_rounds=p["max_rounds"], alpha_sampling=p["alpha_sampling"],
                   fresh_alpha=p["fresh_alpha"],
                   beta_radius=None if p["beta_radius"] is None else (p["beta_radius"][0] * h, p["beta_radius"][1] * h),

@@ -11,9 +11,9 @@ import numpy as np
 class Symmetry:
     """One detected partial symmetry: the samples of its domain (Sec. 3, "Output").
 
-    ``coverage`` is the number of the scale's symmetric pairs with both ends
-    in the domain; a domain is ``void`` when that is below the void fraction
-    (10%) of the scale cluster's points (Sec. 6).
+    ``coverage`` is the number of the scale's symmetric pairs with at least
+    one end in the domain; a domain is ``void`` when that is below the void
+    fraction (10%) of the scale cluster's points (Sec. 6).
     """
 
     samples: np.ndarray

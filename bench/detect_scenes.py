@@ -1,0 +1,63 @@
+"""Detection quality on generated scenes with known symmetries, paper values vs defaults.
+
+Usage::
+
+    python bench/detect_scenes.py [--seeds 0 1 2] [--mesh]
+
+Scenes: 2 and 3 identical mirror-symmetric figures on a base (2D, 500
+samples; with --mesh also the 3D version, 3000 samples). For each run: the
+best IoU (over samples) of a non-void detected symmetry with all figures
+together ("group"), and with each figure at a smaller scale than the group's
+best match ("copies"); stage times.
+"""
+
+from __future__ import annotations
+
+import argparse
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+
+sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "src"))
+
+from intrinsym import _log  # noqa: E402
+from intrinsym.detect import DEFAULTS, PAPER, detect  # noqa: E402
+from intrinsym.evaluation import best_match  # noqa: E402
+from intrinsym.shapes.generate import figure_index, figures_on_base, figures_on_base_mesh  # noqa: E402
+
+
+def run(shape, n_figures, seed, params, voxel=None, n_samples=None):
+    res = detect(shape, n_samples=n_samples, rng=seed, cache=False, **params)
+    lab = figure_index(res.samples.positions, n_figures=n_figures, voxel=voxel)
+    g = best_match(res, np.flatnonzero(lab > 0))
+    below = res.scales[g[1]].scale if g[1] >= 0 else None
+    copies = [best_match(res, np.flatnonzero(lab == f), max_scale=below)[0] for f in range(1, n_figures + 1)]
+    return res, g[0], copies
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--seeds", type=int, nargs="*", default=[0, 1, 2])
+    ap.add_argument("--mesh", action="store_true", help="also the 3D scene (slower)")
+    args = ap.parse_args()
+    _log.set_progress(False)
+    print(f"`python bench/detect_scenes.py{' --mesh' if args.mesh else ''}`, {time.strftime('%Y-%m-%d')}\n")
+    print("| scene | parameters | seed | scales | group IoU | copy IoUs | voting s | ssm s | scm s | total s |")
+    print("|---|---|---:|---:|---:|---|---:|---:|---:|---:|")
+    scenes = [(f"2D, {k} figures", figures_on_base(k), k, None, None) for k in (2, 3)]
+    if args.mesh:
+        scenes.append(("3D, 3 figures", figures_on_base_mesh(3), 3, 0.6, 3000))
+    for name, shape, k, voxel, n in scenes:
+        for label, params in (("paper", PAPER), ("defaults", DEFAULTS)):
+            for seed in args.seeds:
+                res, g, copies = run(shape, k, seed, params, voxel, n)
+                t = res.timings
+                print(f"| {name} | {label} | {seed} | {len(res.scales)} | {g:.2f} | "
+                      f"{' '.join(f'{c:.2f}' for c in copies)} | {t['voting']:.2f} | {t['ssm']:.2f} | "
+                      f"{t['scm']:.2f} | {t['total']:.2f} |", flush=True)
+
+
+if __name__ == "__main__":
+    main()
