@@ -77,6 +77,24 @@ def test_bad_parameters_are_one_line_errors(argv, pattern, tmp_path, capsys):
     assert not (tmp_path / "o" / "result.json").exists()
 
 
+@pytest.mark.parametrize("kw, pattern", [({"scale_min_share": 1.0}, "scale_min_share"),
+                                         ({"map_agreement": 0}, "map_agreement"),
+                                         ({"pairs_per_sample": -1.0}, "pairs_per_sample"),
+                                         ({"ssm_affinity": "cosine"}, "ssm_affinity"),
+                                         ({"alpha_sampling": "greedy"}, "alpha_sampling")])
+def test_bad_api_parameters(scene, kw, pattern):
+    with pytest.raises(InputError, match=pattern):
+        detect(scene, n_samples=50, rng=0, cache=False, **kw)
+
+
+def test_options_under_measurement_run(scene):
+    # the alternatives kept as options must keep working
+    for kw in ({"alpha_sampling": "signature"}, {"scale_min_share": 0.05}, {"as_map": False},
+               {"translation_bound": False}):
+        res = detect(scene, n_samples=200, rng=1, cache=False, **kw)
+        assert res.scales
+
+
 def test_unknown_parameter(scene):
     with pytest.raises(InputError, match="unknown parameter"):
         detect(scene, n_samples=50, rng=0, epsilon=0.1)

@@ -34,7 +34,11 @@ DEFAULTS = dict(
     pairs_per_sample=4.0,
     min_width=3.0,       # near-identity guard, in h (not in the paper)
     # voting (Sec. 4): the paper draws alpha and beta uniformly
-    alpha_sampling="width-stratified",  # uniform draws almost never hit a figure's short pairs
+    # uniform draws almost never hit a figure's short pairs. "signature" (half of
+    # the draws: x' among the points with the closest distance histogram) found
+    # 2-3x more of the scene's true pairs in Phi, but end to end its mean copy
+    # IoU over six runs was 0.38 against 0.34, within the run-to-run spread.
+    alpha_sampling="width-stratified",
     fresh_alpha=True,    # alpha among pairs not yet in Phi
     beta_radius=(2.0, 6.0),  # beta within 2-6 h of alpha (pair-to-pair distance)
     # A set whose pairs reach the rest of the shape through one bottleneck (a
@@ -42,6 +46,7 @@ DEFAULTS = dict(
     # Measured: 2,426 pairs, 4 of them the figure's own. Reduced to a consistent
     # map: 22 pairs, 21 the figure's own mirror pairs.
     as_map=True,
+    map_agreement=0.5,
     n_bins=10,           # l, paper (Sec. 5)
     sigma_b=0.2,         # paper (Sec. 5)
     ssm_affinity="local",  # Zelnik-Manor & Perona local scaling (K = 7), as the paper cites
@@ -52,6 +57,10 @@ DEFAULTS = dict(
     translation_bound=True,  # paper
     void_fraction=0.1,   # paper (Sec. 6)
     k_max_scales=10,
+    # 0 = off. Setting aside tiny scale clusters and reclustering the rest (0.05)
+    # removed the two-scale collapse but did not raise the mean copy IoU over six
+    # runs (0.32 vs 0.34): kept as an option.
+    scale_min_share=0.0,
     k_max_symmetries=10,
     max_rounds=20000,
 )
@@ -70,6 +79,10 @@ def _check_parameters(p: dict) -> None:
             continue
         if not (0 < p[name] <= 1):
             raise InputError(f"{name} must be a fraction in (0, 1], got {p[name]!r}")
+    if not (0 <= p["scale_min_share"] < 1):
+        raise InputError(f"scale_min_share must be in [0, 1), got {p['scale_min_share']!r}")
+    if not (0 < p["map_agreement"] <= 1):
+        raise InputError(f"map_agreement must be a fraction in (0, 1], got {p['map_agreement']!r}")
     if not (np.isfinite(p["pairs_per_sample"]) and p["pairs_per_sample"] > 0):
         raise InputError(f"pairs_per_sample must be a positive number, got {p['pairs_per_sample']!r}")
     if p["tol"] < 0:
@@ -99,6 +112,41 @@ def _cluster(affinity: np.ndarray, k_max: int, gen) -> np.ndarray:
     return self_tuning_spectral_clustering(affinity, k_max=min(k_max, m - 1), rng=gen).labels
 
 
+def _cluster_peeling(affinity: np.ndarray, k_max: int, gen, min_share: float, rounds: int = 6) -> np.ndarray:
+    """Self-tuning clustering that sets aside tiny clusters and clusters the rest again.
+
+    A nearly disconnected handful of points (the pairs of one voted set, with
+    identical profiles) reaches rotation quality 1 at k = 2, and the search
+    then stops at two clusters: the tiny one and everything else (measured: 2
+    "scales" on a third of the generated-scene runs, each with no figure
+    found). Clusters below ``min_share`` of the points are kept as they are and
+    the remaining points are clustered again, up to ``rounds`` times.
+    """
+    m = len(affinity)
+    labels = np.full(m, -1, np.int64)
+    todo = np.arange(m)
+    next_label = 0
+    for _ in range(rounds):
+        sub = _cluster(affinity[np.ix_(todo, todo)], k_max, gen)
+        sizes = np.bincount(sub)
+        tiny = sizes < min_share * m
+        if not tiny.any() or tiny.all():
+            break
+        for c in np.flatnonzero(tiny):
+            labels[todo[sub == c]] = next_label
+            next_label += 1
+        todo = todo[~tiny[sub]]
+        if len(todo) < 3:
+            break
+    else:
+        sub = None
+    if len(todo):
+        if sub is None or len(sub) != len(todo):
+            sub = _cluster(affinity[np.ix_(todo, todo)], k_max, gen)
+        labels[todo] = sub + next_label
+    return labels
+
+
 def scales_and_symmetries(D, positions, voting, spacing, p, gen, timings):
     """Sec. 5 and 6 on arrays: profiles, SSM, scale clusters, then an SCM per scale."""
     from .scales.emd import emd_hat_matrix
@@ -112,7 +160,8 @@ def scales_and_symmetries(D, positions, voting, spacing, p, gen, timings):
                                            voting.pairs[voting.set_members], L=L, n_bins=p["n_bins"],
                                            sigma_b=p["sigma_b"])
     ssm = emd_hat_matrix(profiles)
-    scale_labels = _cluster(_affinity(ssm, p["ssm_affinity"], p["ssm_neighbours"]), p["k_max_scales"], gen)
+    scale_labels = _cluster_peeling(_affinity(ssm, p["ssm_affinity"], p["ssm_neighbours"]), p["k_max_scales"],
+                                    gen, p["scale_min_share"])
     timings["ssm"] = time.perf_counter() - t
     t = time.perf_counter()
     widths = D[voting.pairs[:, 0], voting.pairs[:, 1]]
@@ -181,7 +230,7 @@ def detect(shape, *, n_samples: int | None = None, rng=None, distance_method: st
                   tol=p["tol"] * h, max_rounds=p["max_rounds"], alpha_sampling=p["alpha_sampling"],
                   fresh_alpha=p["fresh_alpha"],
                   beta_radius=None if p["beta_radius"] is None else (p["beta_radius"][0] * h, p["beta_radius"][1] * h),
-                  as_map=p["as_map"], rng=gen)
+                  as_map=p["as_map"], map_agreement=p["map_agreement"], rng=gen)
     timings["voting"] = time.perf_counter() - t
     if len(voting.pairs) < 3:
         raise InputError(f"voting found {len(voting.pairs)} symmetric pairs; nothing to cluster "

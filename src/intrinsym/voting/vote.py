@@ -102,10 +102,46 @@ class _WidthStratified:
         return (int(self.i[k]), int(self.j[k]))
 
 
+class _SignatureProposal:
+    """Propose alpha = {x, x'} with x' among the points whose distance histogram is closest to x's.
+
+    Points related by an intrinsic isometry see the rest of the shape at the
+    same distances; for a partial symmetry whose region reaches the rest through
+    one bottleneck (a figure on its stem) that holds for the whole row of D.
+    So the histogram of D[x] is a cheap proposal for x's symmetric partners;
+    criterion (1) still decides. Half of the draws stay width-stratified, so
+    symmetries this proposal misses keep their chance.
+    """
+
+    def __init__(self, D, min_width, candidates=10, bins=32):
+        L = D.max()
+        n = len(D)
+        H = np.stack([np.histogram(row, bins=bins, range=(0, L))[0] for row in D]).astype(np.float64)
+        H /= H.sum(axis=1, keepdims=True)
+        C = np.cumsum(H, axis=1)
+        # L1 between cumulative histograms: the 1D earth mover's distance of the rows
+        dist = np.abs(C[:, None, :] - C[None, :, :]).sum(axis=2)
+        dist[D < min_width] = np.inf
+        k = min(candidates, n - 1)
+        self.partners = np.argsort(dist, axis=1)[:, :k]
+        self.ok = np.isfinite(np.take_along_axis(dist, self.partners, axis=1))
+        self.fallback = _WidthStratified(D, min_width)
+
+    def __call__(self, gen):
+        if gen.random() < 0.5:
+            return self.fallback(gen)
+        x = int(gen.integers(len(self.partners)))
+        choices = self.partners[x][self.ok[x]]
+        if len(choices) == 0:
+            return self.fallback(gen)
+        y = int(choices[gen.integers(len(choices))])
+        return (min(x, y), max(x, y))
+
+
 def vote(D: np.ndarray, *, eps_d: float = 0.03, p_e: float = 0.00003, p_t: float = 0.001,
          min_width: float = 0.0, tol: float = 0.0, scheme: str = "two-pair", max_rounds: int = 20000,
          alpha_sampling: str = "uniform", fresh_alpha: bool = False, beta_radius=None,
-         as_map: bool = False, rng=None) -> Voting:
+         as_map: bool = False, map_agreement: float = 0.5, rng=None) -> Voting:
     """Symmetric point pairs of a distance matrix by randomised voting (Sec. 4).
 
     Parameters
@@ -119,19 +155,23 @@ def vote(D: np.ndarray, *, eps_d: float = 0.03, p_e: float = 0.00003, p_t: float
     scheme : ``"two-pair"`` (the paper's) or ``"one-pair"`` (Fig. 6c, for comparison).
     max_rounds : stop after this many rounds even if Phi is smaller than ``p_t * N``.
     alpha_sampling : ``"uniform"`` (the paper: a random pair) or
-        ``"width-stratified"`` (a random width bin, then a random pair in it).
+        ``"width-stratified"`` (a random width bin, then a random pair in it) or
+        ``"signature"`` (see :class:`_SignatureProposal`).
     fresh_alpha : draw alpha only among pairs not yet in Phi (the paper draws any pair).
     beta_radius : (lo, hi) in distance units: draw beta among the candidates
         whose pair-to-pair distance to alpha lies in [lo, hi] (the paper: any
         candidate, None).
     as_map : reduce each voted set to a consistent partial involution
         (:func:`~.criterion.as_partial_map`) before the p_e test.
+    map_agreement : with ``as_map``, the share of the map's other pairs each pair
+        must satisfy (1) with.
     rng : Generator, seed or None.
     """
     if scheme not in ("two-pair", "one-pair"):
         raise InputError(f"scheme must be 'two-pair' or 'one-pair', got {scheme!r}")
-    if alpha_sampling not in ("uniform", "width-stratified"):
-        raise InputError(f"alpha_sampling must be 'uniform' or 'width-stratified', got {alpha_sampling!r}")
+    if alpha_sampling not in ("uniform", "width-stratified", "signature"):
+        raise InputError("alpha_sampling must be 'uniform', 'width-stratified' or 'signature', "
+                         f"got {alpha_sampling!r}")
     D = np.ascontiguousarray(D, dtype=np.float64)
     gen = as_generator(rng)
     n = len(D)
@@ -143,8 +183,12 @@ def vote(D: np.ndarray, *, eps_d: float = 0.03, p_e: float = 0.00003, p_t: float
     in_phi = np.zeros(0, np.int64)
     phi_size = 0
     rounds = 0
-    draw = (_WidthStratified(D, min_width) if alpha_sampling == "width-stratified"
-            else (lambda g: _draw_pair(D, g, min_width)))
+    if alpha_sampling == "width-stratified":
+        draw = _WidthStratified(D, min_width)
+    elif alpha_sampling == "signature":
+        draw = _SignatureProposal(D, min_width)
+    else:
+        draw = lambda g: _draw_pair(D, g, min_width)  # noqa: E731
     with progress(target, "voting", unit="pair") as bar:
         while phi_size < target and rounds < max_rounds:
             rounds += 1
@@ -182,7 +226,7 @@ def vote(D: np.ndarray, *, eps_d: float = 0.03, p_e: float = 0.00003, p_t: float
                 sigma = filter_satisfying(D, first, beta, eps_d=eps_d, tol=tol)
             sigma = np.unique(np.vstack([sigma, [alpha], [beta]]), axis=0)
             if as_map:
-                sigma = as_partial_map(D, sigma, alpha, beta, eps_d=eps_d, tol=tol)
+                sigma = as_partial_map(D, sigma, alpha, beta, eps_d=eps_d, tol=tol, min_agreement=map_agreement)
                 if not ((sigma == alpha).all(1).any() and (sigma == beta).all(1).any()):
                     continue  # the representatives themselves did not survive: no consistent map
             if len(sigma) <= keep_above:
@@ -197,7 +241,7 @@ def vote(D: np.ndarray, *, eps_d: float = 0.03, p_e: float = 0.00003, p_t: float
     return _assemble(sets, reps, in_phi, n, rounds,
                      dict(eps_d=eps_d, p_e=p_e, p_t=p_t, min_width=min_width, tol=tol, scheme=scheme,
                           max_rounds=max_rounds, alpha_sampling=alpha_sampling, fresh_alpha=fresh_alpha,
-                          beta_radius=beta_radius, as_map=as_map))
+                          beta_radius=beta_radius, as_map=as_map, map_agreement=map_agreement))
 
 
 def _assemble(sets, reps, codes, n, rounds, parameters) -> Voting:
