@@ -61,7 +61,7 @@ def _detection_options(p: argparse.ArgumentParser) -> None:
     g.add_argument("--p-t", type=_float, default=D["p_t"],
                    help="stop voting at p_t*N pairs (default: --pairs-per-sample instead)")
     g.add_argument("--pairs-per-sample", type=_float, default=D["pairs_per_sample"],
-                   help=f"without --p-t, stop voting at this many pairs per sample (default {D['pairs_per_sample']})")
+                   help="without --p-t, stop voting at this many pairs per sample (default 4 in 2D, 2 in 3D)")
     g.add_argument("--min-width", type=_float, default=D["min_width"],
                    help=f"near-identity guard, in sample spacings (default {D['min_width']})")
     g.add_argument("--tol", type=_float, default=D["tol"],

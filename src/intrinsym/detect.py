@@ -31,7 +31,7 @@ DEFAULTS = dict(
     # is 0.11%); pairs per sample is what stays steady there (3.5-4.6 in 2D,
     # about 1.9 in 3D), and N grows as n^2, so a fixed fraction explodes in 3D.
     p_t=None,
-    pairs_per_sample=4.0,
+    pairs_per_sample=None,  # None: 4 in 2D, 2 in 3D (Table 1: 3.5-4.6 and about 1.9)
     min_width=3.0,       # near-identity guard, in h (not in the paper)
     # voting (Sec. 4): the paper draws alpha and beta uniformly
     # uniform draws almost never hit a figure's short pairs. "signature" (half of
@@ -83,7 +83,7 @@ def _check_parameters(p: dict) -> None:
         raise InputError(f"scale_min_share must be in [0, 1), got {p['scale_min_share']!r}")
     if not (0 < p["map_agreement"] <= 1):
         raise InputError(f"map_agreement must be a fraction in (0, 1], got {p['map_agreement']!r}")
-    if not (np.isfinite(p["pairs_per_sample"]) and p["pairs_per_sample"] > 0):
+    if p["pairs_per_sample"] is not None and not (np.isfinite(p["pairs_per_sample"]) and p["pairs_per_sample"] > 0):
         raise InputError(f"pairs_per_sample must be a positive number, got {p['pairs_per_sample']!r}")
     if p["tol"] < 0:
         raise InputError(f"tol must be >= 0, got {p['tol']!r}")
@@ -225,7 +225,8 @@ def detect(shape, *, n_samples: int | None = None, rng=None, distance_method: st
     h = samples.spacing
     t = time.perf_counter()
     N = n * (n - 1) / 2
-    p_t = p["p_t"] if p["p_t"] is not None else min(1.0, p["pairs_per_sample"] * n / N)
+    per_sample = p["pairs_per_sample"] or (2.0 if shape.kind == "mesh" else 4.0)
+    p_t = p["p_t"] if p["p_t"] is not None else min(1.0, per_sample * n / N)
     voting = vote(D, eps_d=p["eps_d"], p_e=p["p_e"], p_t=p_t, min_width=p["min_width"] * h,
                   tol=p["tol"] * h, max_rounds=p["max_rounds"], alpha_sampling=p["alpha_sampling"],
                   fresh_alpha=p["fresh_alpha"],

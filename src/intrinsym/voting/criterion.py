@@ -139,6 +139,22 @@ def _agreement(D, pairs, eps, tol):
     return count
 
 
+@njit(cache=True)
+def _greedy_matching(pairs, order, n):
+    used = np.zeros(n, np.bool_)
+    keep = np.empty(len(order), np.int64)
+    m = 0
+    for k in order:
+        i = pairs[k, 0]
+        j = pairs[k, 1]
+        if not used[i] and not used[j]:
+            used[i] = True
+            used[j] = True
+            keep[m] = k
+            m += 1
+    return keep[:m]
+
+
 def as_partial_map(D, sigma: np.ndarray, alpha, beta, *, eps_d: float, tol: float = 0.0,
                    min_agreement: float = 0.5) -> np.ndarray:
     """Reduce a voted set to a consistent partial involution.
@@ -157,14 +173,8 @@ def as_partial_map(D, sigma: np.ndarray, alpha, beta, *, eps_d: float, tol: floa
         return sigma
     dev = np.maximum(criterion_deviation(D, alpha, sigma), criterion_deviation(D, beta, sigma))
     order = np.argsort(dev, kind="stable")
-    used = np.zeros(len(D), bool)
-    keep = []
-    for k in order:
-        i, j = sigma[k]
-        if not used[i] and not used[j]:
-            used[i] = used[j] = True
-            keep.append(k)
-    matched = np.ascontiguousarray(sigma[np.sort(np.array(keep, np.int64))])
+    keep = _greedy_matching(np.ascontiguousarray(sigma, np.int64), order, len(D))
+    matched = np.ascontiguousarray(sigma[np.sort(keep)])
     if len(matched) < 3:
         return matched
     agree = _agreement(D, matched, float(eps_d), float(tol))
