@@ -57,7 +57,8 @@ def _detection_options(p: argparse.ArgumentParser) -> None:
     p.add_argument("--seed", type=_positive_int, default=0, help="random seed (default 0)")
     g = p.add_argument_group("parameters of the paper (defaults: the paper's unless noted)")
     g.add_argument("--eps-d", type=_float, default=D["eps_d"], help=f"criterion (1) tolerance (default {D['eps_d']})")
-    g.add_argument("--p-e", type=_float, default=D["p_e"], help=f"keep a voted set above p_e*N pairs (default {D['p_e']})")
+    g.add_argument("--p-e", type=_float, default=D["p_e"],
+                   help=f"keep a voted set above p_e*N pairs (default: above {D['set_pairs_per_sample']}*n pairs)")
     g.add_argument("--p-t", type=_float, default=D["p_t"],
                    help="stop voting at p_t*N pairs (default: --pairs-per-sample instead)")
     g.add_argument("--pairs-per-sample", type=_float, default=D["pairs_per_sample"],

@@ -25,7 +25,14 @@ DEFAULTS = dict(
     # figure's own symmetry never pass. Measured: a figure's mirror set had 4 own
     # pairs at tol 0, 73 at tol 0.5 h.
     tol=0.5,             # absolute floor of criterion (1), in sample spacings h (paper: 0)
-    p_e=0.0001,          # 0.01% of N (paper 0.003%: 3.7 pairs at n = 500, anything passes)
+    # p_e: None = a set is kept when it has more than set_pairs_per_sample * n pairs.
+    # A voted set reduced to a map has at most n/2 pairs, so a threshold that is
+    # a fraction of N = n(n-1)/2 cannot fit both 2D and 3D: 0.01% of N (12 pairs
+    # at n = 500, measured good in 2D) is 450 pairs at n = 3,000, where almost
+    # no map passes and voting ran to max_rounds (> 3 min on TOSCA centaur0).
+    # The paper's 0.003% is 3.7 pairs at n = 500: anything passes.
+    p_e=None,
+    set_pairs_per_sample=0.025,
     # p_t: None = pairs_per_sample * n pairs. The paper's 0.06-0.1% of N does not
     # fit its own Table 1 (2,294 pairs at n = 500 is 1.8% of N; 6,045 at n = 3,260
     # is 0.11%); pairs per sample is what stays steady there (3.5-4.6 in 2D,
@@ -75,10 +82,12 @@ def _check_parameters(p: dict) -> None:
         if not (np.isfinite(p[name]) and p[name] > 0) and not (name == "min_width" and p[name] == 0):
             raise InputError(f"{name} must be a positive number, got {p[name]!r}")
     for name in ("p_e", "p_t", "scm_coverage", "void_fraction"):
-        if name == "p_t" and p[name] is None:
+        if name in ("p_t", "p_e") and p[name] is None:
             continue
         if not (0 < p[name] <= 1):
             raise InputError(f"{name} must be a fraction in (0, 1], got {p[name]!r}")
+    if not (np.isfinite(p["set_pairs_per_sample"]) and p["set_pairs_per_sample"] > 0):
+        raise InputError(f"set_pairs_per_sample must be a positive number, got {p['set_pairs_per_sample']!r}")
     if not (0 <= p["scale_min_share"] < 1):
         raise InputError(f"scale_min_share must be in [0, 1), got {p['scale_min_share']!r}")
     if not (0 < p["map_agreement"] <= 1):
@@ -227,7 +236,8 @@ def detect(shape, *, n_samples: int | None = None, rng=None, distance_method: st
     N = n * (n - 1) / 2
     per_sample = p["pairs_per_sample"] or (2.0 if shape.kind == "mesh" else 4.0)
     p_t = p["p_t"] if p["p_t"] is not None else min(1.0, per_sample * n / N)
-    voting = vote(D, eps_d=p["eps_d"], p_e=p["p_e"], p_t=p_t, min_width=p["min_width"] * h,
+    p_e = p["p_e"] if p["p_e"] is not None else min(1.0, p["set_pairs_per_sample"] * n / N)
+    voting = vote(D, eps_d=p["eps_d"], p_e=p_e, p_t=p_t, min_width=p["min_width"] * h,
                   tol=p["tol"] * h, max_rounds=p["max_rounds"], alpha_sampling=p["alpha_sampling"],
                   fresh_alpha=p["fresh_alpha"],
                   beta_radius=None if p["beta_radius"] is None else (p["beta_radius"][0] * h, p["beta_radius"][1] * h),
