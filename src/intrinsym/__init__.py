@@ -5,9 +5,11 @@ An implementation of Xu, Zhang, Tagliasacchi, Liu, Li, Cohen-Or and Chen,
 (SIGGRAPH Asia 2012). The package follows the paper's pipeline, one
 sub-package per stage:
 
-shapes -> sampling -> distances -> (voting -> scales -> symmetries -> outputs)
+shapes -> sampling -> distances -> voting -> scales -> symmetries -> outputs
 
-Only the first three stages exist so far.
+The whole detector is :func:`intrinsym.detect.detect` (imported on demand, so
+``import intrinsym`` stays light); its quality is still being worked on (see
+the README's status).
 """
 
 from __future__ import annotations

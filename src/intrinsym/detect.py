@@ -156,14 +156,13 @@ def _cluster_peeling(affinity: np.ndarray, k_max: int, gen, min_share: float, ro
     return labels
 
 
-def scales_and_symmetries(D, positions, voting, spacing, p, gen, timings):
+def scales_and_symmetries(D, positions, voting, p, gen, timings):
     """Sec. 5 and 6 on arrays: profiles, SSM, scale clusters, then an SCM per scale."""
     from .scales.emd import emd_hat_matrix
     from .scales.idp import intrinsic_distance_profiles
     from .symmetries import symmetry_correspondence
 
     L = float(D.max())
-    M = len(voting.pairs)
     t = time.perf_counter()
     profiles = intrinsic_distance_profiles(D, voting.pairs, voting.support, voting.set_ptr,
                                            voting.pairs[voting.set_members], L=L, n_bins=p["n_bins"],
@@ -197,7 +196,7 @@ def scales_and_symmetries(D, positions, voting, spacing, p, gen, timings):
                             points=scm.points, labels=labels, symmetries=tuple(syms)))
     scales.sort(key=lambda s: -s.scale)
     timings["scm"] = time.perf_counter() - t
-    return profiles, scale_labels, tuple(scales), M
+    return profiles, scale_labels, tuple(scales)
 
 
 def detect(shape, *, n_samples: int | None = None, rng=None, distance_method: str | None = None,
@@ -246,8 +245,8 @@ def detect(shape, *, n_samples: int | None = None, rng=None, distance_method: st
     if len(voting.pairs) < 3:
         raise InputError(f"voting found {len(voting.pairs)} symmetric pairs; nothing to cluster "
                          "(the shape may have no partial symmetry at these tolerances)")
-    profiles, scale_labels, scales, _ = scales_and_symmetries(D, np.asarray(samples.positions), voting, h, p,
-                                                              gen, timings)
+    profiles, scale_labels, scales = scales_and_symmetries(D, np.asarray(samples.positions), voting, p, gen,
+                                                           timings)
     timings["total"] = time.perf_counter() - t0
     logger.info("detected %d scales", len(scales))
     return DetectionResult(shape=shape.describe(), samples=samples, diameter=float(dist.diameter),
