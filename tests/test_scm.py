@@ -27,3 +27,14 @@ def test_translation_bound_grows_when_the_map_is_not_an_isometry():
     _, bound = translation_bounds(D, X, knn=6)
     assert np.isfinite(bound).mean() > 0.9
     assert np.nanmedian(np.where(np.isfinite(bound), bound, np.nan)) > 0.01
+
+
+def test_far_translation_bound_of_a_grid_is_zero():
+    # any grid translation maps the overlap of the grid with its copy onto itself
+    from intrinsym.symmetries.scm import far_translation_bounds
+
+    xs = np.arange(10.0)
+    X = np.stack(np.meshgrid(xs, xs), -1).reshape(-1, 2)
+    D = np.linalg.norm(X[:, None] - X[None], axis=2)
+    pairs = np.array([[0, 55], [3, 99], [12, 47]])
+    np.testing.assert_allclose(far_translation_bounds(D, X, pairs), 0, atol=1e-12)

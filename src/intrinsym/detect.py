@@ -61,6 +61,10 @@ DEFAULTS = dict(
     scm_sigma=0.1,       # paper 0.01: nearly all-zero SCM (NOTES.md); 0.1 measured better
     scm_coverage=0.9,    # paper (Sec. 6)
     scm_knn=12,          # translation-bound neighbours (not in the paper)
+    # far pairs whose bound enters S_max (0: neighbours only). With 200 and the
+    # paper's scm_sigma = 0.01 the paper's kernel works (group IoU 0.27-0.55,
+    # 3 of 6 runs >= 0.5; copies mean 0.29 vs 0.34): kept as an option.
+    scm_smax_samples=0,
     translation_bound=True,  # paper
     void_fraction=0.1,   # paper (Sec. 6)
     k_max_scales=10,
@@ -96,6 +100,8 @@ def _check_parameters(p: dict) -> None:
         raise InputError(f"pairs_per_sample must be a positive number, got {p['pairs_per_sample']!r}")
     if p["tol"] < 0:
         raise InputError(f"tol must be >= 0, got {p['tol']!r}")
+    if int(p["scm_smax_samples"]) != p["scm_smax_samples"] or p["scm_smax_samples"] < 0:
+        raise InputError(f"scm_smax_samples must be a non-negative integer, got {p['scm_smax_samples']!r}")
     for name in ("n_bins", "ssm_neighbours", "scm_knn", "k_max_scales", "k_max_symmetries", "max_rounds"):
         if int(p[name]) != p[name] or p[name] < 1:
             raise InputError(f"{name} must be a positive integer, got {p[name]!r}")
@@ -178,7 +184,8 @@ def scales_and_symmetries(D, positions, voting, p, gen, timings):
         members = np.flatnonzero(scale_labels == c)
         scm = symmetry_correspondence(D, positions, voting, members, sigma=p["scm_sigma"],
                                       coverage=p["scm_coverage"], knn=p["scm_knn"],
-                                      translation_bound=p["translation_bound"])
+                                      translation_bound=p["translation_bound"],
+                                      s_max_samples=p["scm_smax_samples"], rng=gen)
         labels = _cluster(scm.affinity, p["k_max_symmetries"], gen)
         pairs = voting.pairs[members]
         local = np.full(len(D), -1, np.int64)

@@ -125,9 +125,30 @@ def translation_bounds(D_local: np.ndarray, X: np.ndarray, knn: int) -> tuple[np
     return nbr, bound
 
 
+def far_translation_bounds(D_local: np.ndarray, X: np.ndarray, pairs: np.ndarray) -> np.ndarray:
+    """D_t for arbitrary point pairs (any translation length), by k-d tree.
+
+    Mutually closest points of X and X + t, kept when the image lands within
+    the median nearest-neighbour spacing of a sample.
+    """
+    tree = cKDTree(X)
+    spacing = float(np.median(tree.query(X, k=2)[0][:, 1]))
+    out = np.full(len(pairs), np.inf)
+    for k, (a, b) in enumerate(pairs):
+        t = X[b] - X[a]
+        dist, fwd = tree.query(X + t)
+        back = tree.query(X[fwd] - t)[1]
+        ok = (back == np.arange(len(X))) & (dist <= spacing)
+        if ok.any():
+            p = np.flatnonzero(ok)
+            out[k] = float(np.sqrt(np.mean((D_local[a, p] - D_local[b, fwd[p]]) ** 2)))
+    return out
+
+
 def symmetry_correspondence(D: np.ndarray, positions: np.ndarray, voting, scale_members: np.ndarray, *,
                             sigma: float = 0.01, coverage: float = 0.9, knn: int = 12,
-                            translation_bound: bool = True) -> SymmetryCorrespondence:
+                            translation_bound: bool = True, s_max_samples: int = 0,
+                            rng=None) -> SymmetryCorrespondence:
     """The SCM of the scale cluster made of the pairs ``voting.pairs[scale_members]``.
 
     Parameters
@@ -139,6 +160,13 @@ def symmetry_correspondence(D: np.ndarray, positions: np.ndarray, voting, scale_
     coverage : a representative counts when more than this share of its set is in Phi_i (paper: 0.9).
     knn : neighbours per point that get a translation bound.
     translation_bound : use the bound (the paper does); off for the ablation.
+    s_max_samples : the paper bounds *every* entry by a translation, so its S_max
+        (the kernel's unit) includes the large bounds of far translations; with
+        bounds for neighbours only, S_max is far smaller and the kernel far
+        wider. With s_max_samples > 0, that many random far pairs get their
+        bound (:func:`far_translation_bounds`) and S_max is taken over them too
+        (0: neighbours only).
+    rng : Generator for those random pairs.
     """
     in_scale = np.zeros(len(voting.pairs), bool)
     in_scale[scale_members] = True
@@ -174,6 +202,15 @@ def symmetry_correspondence(D: np.ndarray, positions: np.ndarray, voting, scale_
     np.fill_diagonal(S, 0.0)
     finite = np.isfinite(S)
     s_max = S[finite].max() if finite.any() else 0.0
+    if translation_bound and s_max_samples > 0 and m > 2:
+        from .._rng import as_generator
+
+        gen = as_generator(rng)
+        far = gen.integers(m, size=(s_max_samples, 2))
+        far = far[far[:, 0] != far[:, 1]]
+        far_b = far_translation_bounds(D[np.ix_(points, points)], positions[points], far)
+        if np.isfinite(far_b).any():
+            s_max = max(s_max, float(far_b[np.isfinite(far_b)].max()))
     C = np.zeros((m, m))
     if s_max > 0:
         C[finite] = np.exp(-((S[finite] / (sigma * s_max)) ** 2))
