@@ -73,10 +73,20 @@ def _detection_options(p: argparse.ArgumentParser) -> None:
                    help=f"SSM kernel width: local scaling or one global width (default {D['ssm_affinity']})")
     g.add_argument("--scm-sigma", type=_float, default=D["scm_sigma"], help=f"SCM kernel width (default {D['scm_sigma']})")
     g.add_argument("--no-translation-bound", action="store_true", help="SCM without the translation upper bound")
+    _distance_options(p)
+
+
+def _distance_options(p: argparse.ArgumentParser) -> None:
     p.add_argument("--method", choices=("auto", "fmm", "exact", "heat"), default="auto",
-                   help="3D geodesic method (default auto = fmm)")
-    p.add_argument("--workers", type=_positive_int, default=None, metavar="W", help="cores (default all)")
+                   help="3D geodesic method (default auto = fmm; exact = MMP, the paper's)")
+    p.add_argument("--workers", type=_positive_int, default=None, metavar="W",
+                   help="cores to use (default: all)")
     p.add_argument("--no-cache", action="store_true", help="neither read nor write the distance cache")
+
+
+def _largest_blob_option(p: argparse.ArgumentParser) -> None:
+    p.add_argument("--largest-blob", action="store_true",
+                   help="images with several foreground blobs: keep the largest")
 
 
 def _run_detection(shape, args, folder: Path) -> int:
@@ -158,15 +168,9 @@ def build_parser() -> argparse.ArgumentParser:
                    help="number of samples (default: 500 for 2D, 3000 for 3D, as in the paper)")
     d.add_argument("--out", "-o", required=True, metavar="FILE.npz", help="output file")
     d.add_argument("--seed", type=_positive_int, default=0, help="random seed (default 0)")
-    d.add_argument("--method", choices=("auto", "fmm", "exact", "heat"), default="auto",
-                   help="3D geodesic method (default auto = fmm; exact = MMP, the paper's)")
-    d.add_argument("--workers", type=_positive_int, default=None, metavar="W",
-                   help="cores to use (default: all)")
-    d.add_argument("--no-cache", action="store_true",
-                   help="neither read nor write the distance cache")
+    _distance_options(d)
     d.add_argument("--cache-dir", default=None, help="distance cache folder")
-    d.add_argument("--largest-blob", action="store_true",
-                   help="images with several foreground blobs: keep the largest")
+    _largest_blob_option(d)
 
     det = sub.add_parser(
         "detect", parents=[common],
@@ -177,8 +181,7 @@ def build_parser() -> argparse.ArgumentParser:
     det.add_argument("input", metavar="INPUT", help="mesh, silhouette image or polygon file")
     det.add_argument("--out", "-o", required=True, metavar="DIR", help="output folder")
     _detection_options(det)
-    det.add_argument("--largest-blob", action="store_true",
-                     help="images with several foreground blobs: keep the largest")
+    _largest_blob_option(det)
 
     demo = sub.add_parser(
         "demo", parents=[common],
@@ -192,7 +195,7 @@ def build_parser() -> argparse.ArgumentParser:
 
     i = sub.add_parser("info", parents=[common], help="describe a shape file (size, topology)")
     i.add_argument("input", metavar="INPUT")
-    i.add_argument("--largest-blob", action="store_true")
+    _largest_blob_option(i)
     return parser
 
 
