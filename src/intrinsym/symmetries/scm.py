@@ -54,6 +54,23 @@ class SymmetryCorrespondence:
     n_representatives: int
 
 
+@njit(cache=True, inline="always")
+def _nearest_among(X, nbr, p, t, sign):
+    """The point nearest to x_p + sign * t among p and its neighbours, and its squared distance."""
+    best = -1
+    bd = np.inf
+    for c in range(-1, nbr.shape[1]):
+        q = p if c < 0 else nbr[p, c]
+        dd = 0.0
+        for r in range(X.shape[1]):
+            v = X[q, r] - X[p, r] - sign * t[r]
+            dd += v * v
+        if dd < bd:
+            bd = dd
+            best = q
+    return best, bd
+
+
 @njit(cache=True, parallel=True)
 def _translation_bounds(D, X, nbr):
     m, k = nbr.shape
@@ -67,30 +84,9 @@ def _translation_bounds(D, X, nbr):
             total = 0.0
             count = 0
             for p in range(m):
-                # nearest to x_p + t among p and its neighbours
-                best = -1
-                bd = np.inf
-                for c in range(-1, k):
-                    q = p if c < 0 else nbr[p, c]
-                    dd = 0.0
-                    for r in range(X.shape[1]):
-                        v = X[q, r] - X[p, r] - t[r]
-                        dd += v * v
-                    if dd < bd:
-                        bd = dd
-                        best = q
+                best, _ = _nearest_among(X, nbr, p, t, 1.0)
                 # mutual: p must be the nearest to x_best - t among best and its neighbours
-                back = -1
-                bd = np.inf
-                for c in range(-1, k):
-                    q = best if c < 0 else nbr[best, c]
-                    dd = 0.0
-                    for r in range(X.shape[1]):
-                        v = X[q, r] - X[best, r] + t[r]
-                        dd += v * v
-                    if dd < bd:
-                        bd = dd
-                        back = q
+                back, bd = _nearest_among(X, nbr, best, t, -1.0)
                 # mutual, and the image lands near a sample (within half the
                 # translation): far-off "closest points" are no correspondence
                 if back != p or bd > 0.25 * (t @ t):
