@@ -41,6 +41,14 @@ DEFAULT_N_BINS = 10
 DEFAULT_SIGMA_B = 0.2
 
 
+@njit(cache=True, inline="always")
+def _pair_distance(D, p, q, s, t):
+    """d({p, q}, {s, t}) of Sec. 5: the better of the two matchings' mean distances."""
+    d1 = 0.5 * (D[p, s] + D[q, t])
+    d2 = 0.5 * (D[p, t] + D[q, s])
+    return d1 if d1 < d2 else d2
+
+
 @njit(cache=True, parallel=True)
 def _idp_kernel(D, pairs, support, set_ptr, set_pairs, L, n_bins, sigma_b):
     m = pairs.shape[0]
@@ -57,27 +65,19 @@ def _idp_kernel(D, pairs, support, set_ptr, set_pairs, L, n_bins, sigma_b):
         # underflowing to 0/0 when sigma_b is small and {p,q} is not in its set
         dmin = np.inf
         for k in range(lo, hi):
-            s = set_pairs[k, 0]
-            t = set_pairs[k, 1]
-            d1 = 0.5 * (D[p, s] + D[q, t])
-            d2 = 0.5 * (D[p, t] + D[q, s])
-            dp = d1 if d1 < d2 else d2
+            dp = _pair_distance(D, p, q, set_pairs[k, 0], set_pairs[k, 1])
             if dp < dmin:
                 dmin = dp
         den = 0.0
         for k in range(lo, hi):
-            s = set_pairs[k, 0]
-            t = set_pairs[k, 1]
-            d1 = 0.5 * (D[p, s] + D[q, t])
-            d2 = 0.5 * (D[p, t] + D[q, s])
-            dp = d1 if d1 < d2 else d2
+            dp = _pair_distance(D, p, q, set_pairs[k, 0], set_pairs[k, 1])
             b = int(np.floor(dp / L * n_bins))
             if b >= n_bins:
                 b = n_bins - 1  # d = L_X (and any d > L when L is given) -> last bin
             elif b < 0:
                 b = 0
             w = np.exp(-(dp * dp - dmin * dmin) * inv_h2)
-            out[i, b] += w * D[s, t]
+            out[i, b] += w * D[set_pairs[k, 0], set_pairs[k, 1]]
             den += w
         for b in range(n_bins):
             out[i, b] /= den
