@@ -5,6 +5,7 @@ import pytest
 
 from intrinsym import InputError
 from intrinsym.voting import criterion_deviation, pairs_satisfying, vote
+from intrinsym.voting.criterion import as_partial_map, consistent_core
 
 
 def _brute(D, x, xp, eps, tol=0.0, min_width=0.0):
@@ -90,3 +91,42 @@ def test_one_pair_scheme_and_errors():
     assert (v.representatives[:, 0] == v.representatives[:, 1]).all()
     with pytest.raises(InputError, match="scheme"):
         vote(D, scheme="three-pair")
+
+
+def _mirror_plus_junk(seed, n_half=30, n_junk=60):
+    # a mirror-symmetric point set, then the voted set: its mirror pairs plus
+    # random pairs (a degenerate set's unrelated pairs)
+    rng = np.random.default_rng(seed)
+    half = rng.uniform(0.2, 1.0, (n_half, 2))
+    P = np.r_[half, half * [-1, 1], rng.uniform(-1, 1, (40, 2))]
+    D = np.linalg.norm(P[:, None] - P[None], axis=2)
+    mirror = np.array([(i, i + n_half) for i in range(n_half)])
+    junk = rng.integers(len(P), size=(n_junk, 2))
+    junk = np.sort(junk[junk[:, 0] != junk[:, 1]], axis=1)
+    junk = junk[junk[:, 1] != junk[:, 0] + n_half]  # a random pair can be a mirror pair
+    return D, mirror, junk
+
+
+@pytest.mark.parametrize("seed", [0, 1, 2])
+def test_consistent_core_keeps_the_isometry_and_drops_the_rest(seed):
+    D, mirror, junk = _mirror_plus_junk(seed)
+    sigma = np.r_[junk[: len(junk) // 2], mirror, junk[len(junk) // 2:]]
+    is_mirror = np.r_[np.zeros(len(junk) // 2, bool), np.ones(len(mirror), bool),
+                      np.zeros(len(junk) - len(junk) // 2, bool)]
+    core = consistent_core(D, sigma, eps_d=0.01, min_agreement=0.9)
+    # every mirror pair agrees with every other (Lemma 1); random pairs with few
+    np.testing.assert_array_equal(core, is_mirror)
+    # max_pairs bounds the matrix: only the first pairs of the order enter
+    order = np.r_[np.flatnonzero(is_mirror), np.flatnonzero(~is_mirror)]
+    part = consistent_core(D, sigma, eps_d=0.01, first=order, max_pairs=10)
+    assert part.sum() == 10 and part[order[:10]].all()
+
+
+def test_as_partial_map_is_one_to_one_and_keeps_the_best_pairs():
+    D, mirror, junk = _mirror_plus_junk(4)
+    # a second, slightly worse partner for point 0: the map keeps one image per point
+    rival = np.array([[0, 31]])
+    sigma = np.unique(np.r_[mirror, junk, rival], axis=0)
+    got = as_partial_map(D, sigma, tuple(mirror[0]), tuple(mirror[1]), eps_d=0.01, tol=0.0, min_agreement=0.9)
+    assert len(np.unique(got)) == 2 * len(got)
+    assert {tuple(p) for p in got} == {tuple(p) for p in mirror}

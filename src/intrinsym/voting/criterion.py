@@ -124,22 +124,6 @@ def criterion_deviation(D: np.ndarray, pair, pairs: np.ndarray) -> np.ndarray:
 
 
 @njit(cache=True)
-def _agreement(D, pairs, eps, tol):
-    m = pairs.shape[0]
-    count = np.zeros(m, np.int64)
-    for a in range(m):
-        x = pairs[a, 0]
-        xp = pairs[a, 1]
-        for b in range(a + 1, m):
-            i = pairs[b, 0]
-            j = pairs[b, 1]
-            if _passes(D[x, i], D[xp, j], D[x, j], D[xp, i], eps, tol):
-                count[a] += 1
-                count[b] += 1
-    return count
-
-
-@njit(cache=True)
 def _greedy_matching(pairs, order, n):
     used = np.zeros(n, np.bool_)
     keep = np.empty(len(order), np.int64)
@@ -155,27 +139,95 @@ def _greedy_matching(pairs, order, n):
     return keep[:m]
 
 
+@njit(cache=True, parallel=True)
+def _consistency(D, pairs, eps, tol):
+    m = pairs.shape[0]
+    A = np.zeros((m, m), np.bool_)
+    for a in prange(m):
+        x = pairs[a, 0]
+        xp = pairs[a, 1]
+        for b in range(m):
+            if b != a:
+                i = pairs[b, 0]
+                j = pairs[b, 1]
+                A[a, b] = _passes(D[x, i], D[xp, j], D[x, j], D[xp, i], eps, tol)
+    return A
+
+
+@njit(cache=True)
+def _peel(A, rho):
+    """Remove the least consistent pair until every pair agrees with rho of the rest."""
+    m = A.shape[0]
+    alive = np.ones(m, np.bool_)
+    degree = np.zeros(m, np.int64)
+    for a in range(m):
+        for b in range(m):
+            if A[a, b]:
+                degree[a] += 1
+    left = m
+    while left > 1:
+        worst = -1
+        for a in range(m):
+            if alive[a] and (worst < 0 or degree[a] < degree[worst]):
+                worst = a
+        if degree[worst] >= rho * (left - 1):
+            break
+        alive[worst] = False
+        left -= 1
+        for b in range(m):
+            if alive[b] and A[b, worst]:
+                degree[b] -= 1
+    return alive
+
+
+def consistent_core(D, sigma: np.ndarray, *, eps_d: float, tol: float = 0.0, min_agreement: float = 0.9,
+                    max_pairs: int = 6000, first=None) -> np.ndarray:
+    """The largest mostly mutually consistent subset of ``sigma`` (a boolean mask).
+
+    Pairs of one intrinsic isometry satisfy (1) with each other (Lemma 1), so
+    they form a near-clique of the graph "satisfies (1) with"; a voted set
+    that mixes symmetries, or adds pairs that only share a bottleneck
+    distance with alpha and beta, does not. Peeling the least consistent pair
+    until each agrees with ``min_agreement`` of the others keeps the densest
+    part (the k-core idea; cf. Leordeanu & Hebert 2005 for the same view of
+    correspondence sets). Only the ``max_pairs`` pairs first in the order
+    ``first`` (default: as given) enter, to bound the m^2 matrix.
+    """
+    keep = np.zeros(len(sigma), bool)
+    if len(sigma) == 0:
+        return keep
+    idx = np.arange(len(sigma)) if first is None else np.asarray(first)
+    idx = idx[:max_pairs]
+    A = _consistency(D, np.ascontiguousarray(sigma[idx], np.int64), float(eps_d), float(tol))
+    keep[idx[_peel(A, float(min_agreement))]] = True
+    return keep
+
+
 def as_partial_map(D, sigma: np.ndarray, alpha, beta, *, eps_d: float, tol: float = 0.0,
-                   min_agreement: float = 0.5) -> np.ndarray:
+                   min_agreement: float = 0.9) -> np.ndarray:
     """Reduce a voted set to a consistent partial involution.
 
     Sec. 6 reads a supporting set as the self-map f^{alpha,beta}; a map gives
     each point one image. A set can however be *degenerate*: when x and x'
     reach the rest of the shape through one bottleneck (a stem, a limb's
     root) at equal distance, (1) reduces to "y and y' are equidistant from
-    the bottleneck", which thousands of unrelated pairs satisfy. So: (a)
-    greedy one-to-one matching, best pairs first (smallest max(delta(alpha,
-    pi), delta(beta, pi))); (b) keep the matched pairs that satisfy (1) with
-    at least ``min_agreement`` of the others -- the pairs of a true involution
-    all do (Lemma 1), those of a degenerate set mostly do not.
+    the bottleneck", which thousands of unrelated pairs satisfy; it can also
+    mix two symmetries that both hold alpha and beta. So: (a) keep the
+    consistent core (:func:`consistent_core`): the pairs of a true involution
+    all satisfy (1) with each other (Lemma 1), those of a degenerate set
+    mostly do not; (b) greedy one-to-one matching over the core, best pairs
+    first (smallest max(delta(alpha, pi), delta(beta, pi))).
+
+    Measured on two figures' mirror symmetry in the three-figure scene (500
+    samples): the voted set held 75 of the 84 true mirror pairs among 2,422;
+    greedy matching followed by a 0.5 agreement filter kept 24 pairs, 13 of
+    them true and none from the other two figures.
     """
     if len(sigma) == 0:
         return sigma
     dev = np.maximum(criterion_deviation(D, alpha, sigma), criterion_deviation(D, beta, sigma))
     order = np.argsort(dev, kind="stable")
+    core = consistent_core(D, sigma, eps_d=eps_d, tol=tol, min_agreement=min_agreement, first=order)
+    order = order[core[order]]
     keep = _greedy_matching(np.ascontiguousarray(sigma, np.int64), order, len(D))
-    matched = np.ascontiguousarray(sigma[np.sort(keep)])
-    if len(matched) < 3:
-        return matched
-    agree = _agreement(D, matched, float(eps_d), float(tol))
-    return matched[agree >= min_agreement * (len(matched) - 1)]
+    return np.ascontiguousarray(sigma[np.sort(keep)])

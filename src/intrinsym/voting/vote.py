@@ -141,7 +141,7 @@ class _SignatureProposal:
 def vote(D: np.ndarray, *, eps_d: float = 0.03, p_e: float = 0.00003, p_t: float = 0.001,
          min_width: float = 0.0, tol: float = 0.0, scheme: str = "two-pair", max_rounds: int = 20000,
          alpha_sampling: str = "uniform", fresh_alpha: bool = False, beta_radius=None,
-         as_map: bool = False, map_agreement: float = 0.5, rng=None) -> Voting:
+         as_map: bool = False, map_agreement: float = 0.9, rng=None) -> Voting:
     """Symmetric point pairs of a distance matrix by randomised voting (Sec. 4).
 
     Parameters
@@ -163,7 +163,7 @@ def vote(D: np.ndarray, *, eps_d: float = 0.03, p_e: float = 0.00003, p_t: float
         candidate, None).
     as_map : reduce each voted set to a consistent partial involution
         (:func:`~.criterion.as_partial_map`) before the p_e test.
-    map_agreement : with ``as_map``, the share of the map's other pairs each pair
+    map_agreement : with ``as_map``, the share of the set's other pairs each kept pair
         must satisfy (1) with.
     rng : Generator, seed or None.
     """
