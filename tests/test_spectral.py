@@ -493,3 +493,20 @@ def test_underflowing_eigenvector_rows_do_not_divide_by_zero():
     res = self_tuning_spectral_clustering(A, k_max=6, rng=0)
     assert len(set(res.labels[:20].tolist())) == 1 and len(set(res.labels[20:n].tolist())) == 1
     assert res.labels[0] != res.labels[20]
+
+
+def test_local_scales_counted_outside_the_own_group():
+    # two tight groups of identical points: plain local scaling gives them a zero
+    # scale (floored to the smallest positive one); with groups, the K-th
+    # neighbour is taken in the other group
+    x = np.array([0.0, 0.0, 0.0, 5.0, 5.0, 5.0, 7.0])
+    d = np.abs(x[:, None] - x[None, :])
+    groups = np.array([0, 0, 0, 1, 1, 1, 2])
+    a = local_scaling_affinity(d, K=1, groups=groups)
+    sigma = np.array([5, 5, 5, 2, 2, 2, 2.0])
+    expected = np.exp(-(d**2) / np.outer(sigma, sigma))
+    np.fill_diagonal(expected, 0)
+    np.testing.assert_allclose(a, expected)
+    # K larger than the points of other groups: the plain scale is kept
+    plain = local_scaling_affinity(d, K=4)
+    np.testing.assert_allclose(local_scaling_affinity(d, K=4, groups=np.zeros(7, int)), plain)

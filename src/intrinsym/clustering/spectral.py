@@ -305,15 +305,25 @@ def local_scales(dist, K: int = 7) -> np.ndarray:
     return _local_scales(d, _as_int(K, "K", 1))
 
 
-def _local_scales(d: np.ndarray, K: int) -> np.ndarray:
+def _local_scales(d: np.ndarray, K: int, groups=None) -> np.ndarray:
     n = d.shape[0]
     kk = min(K, n - 1)
     off = d.copy()
     np.fill_diagonal(off, np.inf)  # the point itself is not its own neighbour
-    return np.partition(off, kk - 1, axis=1)[:, kk - 1].copy()
+    plain = np.partition(off, kk - 1, axis=1)[:, kk - 1].copy()
+    if groups is None:
+        return plain
+    g = np.asarray(groups)
+    off[g[:, None] == g[None, :]] = np.inf
+    others = (g[None, :] != g[:, None]).sum(axis=1)
+    out = plain
+    ok = others >= kk
+    if ok.any():
+        out[ok] = np.partition(off[ok], kk - 1, axis=1)[:, kk - 1]
+    return out
 
 
-def local_scaling_affinity(dist, K: int = 7) -> np.ndarray:
+def local_scaling_affinity(dist, K: int = 7, groups=None) -> np.ndarray:
     """ZP's locally scaled affinity ``A_ij = exp(-d_ij^2 / (sigma_i sigma_j))``.
 
     ZP 2004 Sec. 2, eq. (2), with ``sigma_i`` from :func:`local_scales`;
@@ -326,6 +336,12 @@ def local_scaling_affinity(dist, K: int = 7) -> np.ndarray:
         :func:`local_scales`).
     K : int, default 7
         Neighbour rank of the local scale.
+    groups : array_like of int, shape (n,), optional
+        Not in ZP: when given, ``sigma_i`` is the distance to the K-th
+        nearest point of *another* group (points with fewer than K such
+        points keep the plain scale). For points that are near-duplicates by
+        construction (the pairs of one voted set share one IDP), the plain
+        scale is ~0 and each group falls off the graph as its own component.
 
     Returns
     -------
@@ -340,7 +356,7 @@ def local_scaling_affinity(dist, K: int = 7) -> np.ndarray:
     the units). If every scale is zero (all points coincide) all scales are 1.
     """
     d = _distance_matrix(dist)
-    sigma = _local_scales(d, _as_int(K, "K", 1))
+    sigma = _local_scales(d, _as_int(K, "K", 1), groups)
     positive = sigma[sigma > 0]
     floor = float(positive.min()) if positive.size else 1.0
     sigma = np.maximum(sigma, floor)
