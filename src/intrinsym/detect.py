@@ -13,10 +13,10 @@ from .results import DetectionResult, Scale, Symmetry
 
 #: Defaults. The paper's values (Sec. 4-7) where they are marked "paper"; the
 #: others were changed by measurement on the generated scenes (two and three
-#: figures on a base, 500 samples, seeds 0-2; ``python bench/detect_scenes.py``):
-#: with every paper value the best IoU with the figures together was 0.03-0.09
-#: and with each figure 0.00-0.08; with these defaults 0.32-0.48 and 0.00-0.76
-#: (short of the 0.5 goal: work in progress, see README and BENCHMARKS.md).
+#: figures on a base, 500 samples, seeds 0-2; ``python bench/detect_scenes.py``,
+#: figures in BENCHMARKS.md): with every paper value no detected symmetry
+#: matches the figures together or any one figure (IoU <= 0.1); with these
+#: defaults most runs find both, not all (work in progress, see README).
 DEFAULTS = dict(
     eps_d=0.03,          # paper (Sec. 7)
     # Sampling makes a point's mirror image up to h/2 from the nearest sample, so
@@ -40,26 +40,40 @@ DEFAULTS = dict(
     p_t=None,
     pairs_per_sample=None,  # None: 4 in 2D, 2 in 3D (Table 1: 3.5-4.6 and about 1.9)
     min_width=3.0,       # near-identity guard, in h (not in the paper)
-    # voting (Sec. 4): the paper draws alpha and beta uniformly
-    # uniform draws almost never hit a figure's short pairs. "signature" (half of
-    # the draws: x' among the points with the closest distance histogram) found
-    # 2-3x more of the scene's true pairs in Phi, but end to end its mean copy
-    # IoU over six runs was 0.38 against 0.34, within the run-to-run spread.
-    alpha_sampling="width-stratified",
+    # voting (Sec. 4): the paper draws alpha uniformly; uniform draws almost
+    # never hit a figure's short pairs. "signature" (half of the draws: x' among
+    # the points with the closest distance histogram, the rest width-stratified)
+    # covered 0.43-0.61 of each figure with its own mirror pairs against
+    # 0.00-0.54 for width-stratified draws alone (6 runs), and 2-3x more of the
+    # pairs between figures.
+    alpha_sampling="signature",
     fresh_alpha=True,    # alpha among pairs not yet in Phi
     beta_radius=(2.0, 6.0),  # beta within 2-6 h of alpha (pair-to-pair distance)
     # A set whose pairs reach the rest of the shape through one bottleneck (a
     # stem) is degenerate: (1) then only asks y, y' to be equidistant from it.
-    # Measured: 2,426 pairs, 4 of them the figure's own. Reduced to a consistent
-    # map: 22 pairs, 21 the figure's own mirror pairs.
+    # Measured: a voted set of 2,422 pairs held 75 of the 84 mirror pairs of
+    # the three figures. Its consistent core (each pair agreeing with 90% of
+    # the others), made one-to-one: 70 pairs, 36 of them mirror pairs of two
+    # figures (the earlier greedy-matching-first reduction: 24 pairs, 13 true,
+    # one figure).
     as_map=True,
-    map_agreement=0.5,
+    map_agreement=0.9,
     n_bins=10,           # l, paper (Sec. 5)
     sigma_b=0.2,         # paper (Sec. 5)
-    ssm_affinity="local",  # Zelnik-Manor & Perona local scaling (K = 7), as the paper cites
+    # ZP local scaling (K = 7), as the paper cites, with the K-th neighbour
+    # counted outside the pair's own voted set: the pairs of one set share an
+    # IDP, plain local scaling cut them off as components of their own and the
+    # clustering stopped at k = 2 on a third of the runs ("local" keeps ZP's).
+    ssm_affinity="local-sets",
     ssm_neighbours=7,
     scm_sigma=0.1,       # paper 0.01: nearly all-zero SCM (NOTES.md); 0.1 measured better
-    scm_coverage=0.9,    # paper (Sec. 6)
+    # A representative enters the SCM of a scale when more than this share of
+    # its set lies in the scale cluster (paper 0.9). The scale clusters split
+    # voted sets by width (a figure's mirror pairs run from the waist to the
+    # hands): at 0.9 almost no set qualified, the largest scales had no
+    # symmetric links at all and came out as one cluster per figure. Group IoU
+    # over six runs 0.42-0.69 at 0.3 against 0.19-0.63 at 0.9.
+    scm_coverage=0.3,
     scm_knn=12,          # translation-bound neighbours (not in the paper)
     # far pairs whose bound enters S_max (0: neighbours only). With 200 and the
     # paper's scm_sigma = 0.01 the paper's kernel works (group IoU 0.27-0.55,
@@ -78,7 +92,7 @@ DEFAULTS = dict(
 
 #: The paper's literal reading, for comparison: ``detect(shape, **PAPER)``.
 PAPER = dict(DEFAULTS, tol=0.0, p_e=0.00003, p_t=0.001, alpha_sampling="uniform", fresh_alpha=False,
-             beta_radius=None, as_map=False, scm_sigma=0.01)
+             beta_radius=None, as_map=False, ssm_affinity="local", scm_sigma=0.01, scm_coverage=0.9)
 
 
 def _check_parameters(p: dict) -> None:
@@ -105,15 +119,17 @@ def _check_parameters(p: dict) -> None:
     for name in ("n_bins", "ssm_neighbours", "scm_knn", "k_max_scales", "k_max_symmetries", "max_rounds"):
         if int(p[name]) != p[name] or p[name] < 1:
             raise InputError(f"{name} must be a positive integer, got {p[name]!r}")
-    if p["ssm_affinity"] not in ("local", "global"):
-        raise InputError(f"ssm_affinity must be 'local' or 'global', got {p['ssm_affinity']!r}")
+    if p["ssm_affinity"] not in ("local", "local-sets", "global"):
+        raise InputError(f"ssm_affinity must be 'local', 'local-sets' or 'global', got {p['ssm_affinity']!r}")
 
 
-def _affinity(dist: np.ndarray, how: str, K: int) -> np.ndarray:
+def _affinity(dist: np.ndarray, how: str, K: int, groups=None) -> np.ndarray:
     from .clustering import gaussian_affinity, local_scaling_affinity
 
     if how == "local":
         return local_scaling_affinity(dist, K=min(K, len(dist) - 1))
+    if how == "local-sets":
+        return local_scaling_affinity(dist, K=min(K, len(dist) - 1), groups=groups)
     off = dist[~np.eye(len(dist), dtype=bool)]
     return gaussian_affinity(dist, float(np.median(off)) if len(off) else 1.0)
 
@@ -174,7 +190,7 @@ def scales_and_symmetries(D, positions, voting, p, gen, timings):
                                            voting.pairs[voting.set_members], L=L, n_bins=p["n_bins"],
                                            sigma_b=p["sigma_b"])
     ssm = emd_hat_matrix(profiles)
-    scale_labels = _cluster_peeling(_affinity(ssm, p["ssm_affinity"], p["ssm_neighbours"]), p["k_max_scales"],
+    scale_labels = _cluster_peeling(_affinity(ssm, p["ssm_affinity"], p["ssm_neighbours"], voting.support), p["k_max_scales"],
                                     gen, p["scale_min_share"])
     timings["ssm"] = time.perf_counter() - t
     t = time.perf_counter()

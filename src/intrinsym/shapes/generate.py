@@ -11,7 +11,8 @@ from __future__ import annotations
 
 import numpy as np
 import shapely
-from shapely.geometry import Point, box
+import shapely.affinity
+from shapely.geometry import Point
 
 from .region2d import Region2D
 
@@ -74,33 +75,56 @@ def figures_on_base_mesh(n_figures: int = 3, spacing: float = 24.0, voxel: float
                             source=f"figures_on_base_mesh(n_figures={n_figures})")
 
 
+def _limb(p, q, rp, rq):
+    """A tapered limb: the convex hull of two discs (radius rp at p, rq at q)."""
+    return shapely.convex_hull(shapely.union(Point(p).buffer(rp, quad_segs=8), Point(q).buffer(rq, quad_segs=8)))
+
+
 def _figure(x0: float, base_top: float):
-    """One mirror-symmetric figure (axis x = x0): stem, torso, two arms, head."""
+    """One mirror-symmetric figure (axis x = x0): leg, torso, two bent arms, head.
+
+    Every limb tapers and no two parts share a width profile, so the figure's
+    only partial isometries are its mirror symmetry and the ones it shares
+    with its copies. (Strips of one constant width are intrinsically
+    isometric to each other: an earlier figure built from 2-wide boxes gave
+    voting thousands of genuine arm-to-leg and arm-to-arm correspondences.)
+    """
+    y = base_top
     parts = [
-        box(x0 - 1.0, base_top - 0.5, x0 + 1.0, base_top + 6.0),      # stem (one leg)
-        box(x0 - 2.5, base_top + 6.0, x0 + 2.5, base_top + 14.0),     # torso
-        box(x0 - 9.0, base_top + 11.0, x0 + 9.0, base_top + 13.0),    # arms, stretched out
-        box(x0 - 9.0, base_top + 13.0, x0 - 7.0, base_top + 17.0),    # left forearm, raised
-        box(x0 + 7.0, base_top + 13.0, x0 + 9.0, base_top + 17.0),    # right forearm, raised
-        Point(x0, base_top + 16.0).buffer(2.6, quad_segs=8),          # head
+        _limb((x0, y - 0.5), (x0, y + 6.5), 1.5, 1.0),                     # leg (stem)
+        shapely.affinity.scale(Point(x0, y + 10.5).buffer(1.0, quad_segs=16), 3.0, 4.5),  # torso
+        Point(x0, y + 17.0).buffer(2.4, quad_segs=16),                        # head
     ]
+    for side in (-1.0, 1.0):
+        shoulder, elbow, hand = (x0 + side * 2.0, y + 12.5), (x0 + side * 7.0, y + 11.0), (x0 + side * 9.0, y + 16.0)
+        parts += [_limb(shoulder, elbow, 1.2, 0.9), _limb(elbow, hand, 0.9, 0.6)]
     return shapely.union_all(parts)
 
 
-def figures_on_base(n_figures: int = 3, spacing: float = 24.0) -> Region2D:
-    """A base bar with ``n_figures`` identical figures standing on it.
+def _base(width: float, top: float, thin: float = 1.0, thick: float = 2.5):
+    """The common base: a flat top (all figures stand on it the same way), an
+    arched underside, thickest in the middle, so that the base has only its
+    mirror symmetry and no translational partial isometries of its own (a
+    rectangle has a continuum of them)."""
+    x = np.linspace(0.0, width, 97)
+    depth = thin + (thick - thin) * (1.0 - ((x - width / 2) / (width / 2)) ** 2)
+    return shapely.Polygon(np.concatenate([np.stack([x, top - depth], 1), [[width, top], [0.0, top]]]))
 
-    Returns a :class:`Region2D` in arbitrary units (the base is about
-    ``n_figures * spacing`` long and 4 high, each figure about 22 tall).
-    The region has a mirror symmetry about the middle figure's axis, each
-    figure has its own, and all figures are copies of one another.
+
+def figures_on_base(n_figures: int = 3, spacing: float = 24.0) -> Region2D:
+    """A base with ``n_figures`` identical figures standing on it.
+
+    Returns a :class:`Region2D` in arbitrary units (the base is
+    ``n_figures * spacing`` long, its top at y = 4 and 1-2.5 deep; each figure
+    is about 21 tall). The region has a mirror symmetry about the middle of
+    the base, each figure has its own, and all figures are copies of one
+    another (translations along the flat top).
     """
     if n_figures < 1:
         raise ValueError(f"need at least one figure, got {n_figures}")
     width = n_figures * spacing
-    base = box(0.0, 0.0, width, 4.0)
     xs = spacing * (np.arange(n_figures) + 0.5)
-    region = shapely.union_all([base] + [_figure(float(x), 4.0) for x in xs])
+    region = shapely.union_all([_base(width, 4.0)] + [_figure(float(x), 4.0) for x in xs])
     region = shapely.simplify(region, 1e-9)
     outer = np.asarray(region.exterior.coords)[:-1]
     holes = [np.asarray(r.coords)[:-1] for r in region.interiors]
