@@ -1,5 +1,6 @@
 """The detection pipeline end to end: mechanics, determinism, parameters, outputs."""
 
+import functools
 import json
 
 import numpy as np
@@ -113,3 +114,47 @@ def test_generated_scenes_ground_truth():
     lab3 = figure_index(m.vertices, voxel=0.6)
     c3 = np.bincount(lab3, minlength=4)
     assert c3[1] == c3[2] == c3[3]  # identical copies, placed at whole-voxel offsets
+
+
+_GOAL = pytest.mark.xfail(strict=True, reason="issue 3 goal not met yet on this run (BENCHMARKS.md, Detection)")
+
+
+@functools.lru_cache(maxsize=None)
+def _scene_ious(n_figures, seed):
+    from intrinsym.evaluation import best_match
+
+    res = detect(figures_on_base(n_figures), rng=seed, cache=False)
+    lab = figure_index(res.samples.positions, n_figures=n_figures)
+    group = best_match(res, np.flatnonzero(lab > 0))
+    below = res.scales[group[1]].scale if group[1] >= 0 else None
+    copies = [best_match(res, np.flatnonzero(lab == f), max_scale=below)[0] for f in range(1, n_figures + 1)]
+    return group[0], copies
+
+
+def _runs(failing):
+    return [pytest.param(k, s, marks=_GOAL) if (k, s) in failing else (k, s) for k in (2, 3) for s in (0, 1, 2)]
+
+
+# The issue's criterion, IoU >= 0.5 over samples: a symmetry covering the
+# copies together at one scale, and one per copy at a smaller scale. Marked
+# runs do not meet it yet; a strict xfail turns red the day one does, so the
+# mark must then go.
+@pytest.mark.parametrize("n_figures, seed", _runs({(2, 1), (3, 0), (3, 1), (3, 2)}))
+def test_copies_together_at_one_scale(n_figures, seed):
+    group, _ = _scene_ious(n_figures, seed)
+    assert group >= 0.5
+
+
+@pytest.mark.parametrize("n_figures, seed", _runs({(2, 0), (2, 1), (2, 2), (3, 0), (3, 1)}))
+def test_each_copy_at_a_smaller_scale(n_figures, seed):
+    _, copies = _scene_ious(n_figures, seed)
+    assert min(copies) >= 0.5, copies
+
+
+@pytest.mark.parametrize("seed", [0, pytest.param(1, marks=_GOAL), 2])
+def test_one_mirror_symmetric_figure(seed):
+    from intrinsym.evaluation import best_match
+
+    res = detect(figures_on_base(1), rng=seed, cache=False)
+    lab = figure_index(res.samples.positions, n_figures=1)
+    assert best_match(res, np.flatnonzero(lab == 1))[0] >= 0.5

@@ -17,12 +17,12 @@ from shapely.geometry import Point
 from .region2d import Region2D
 
 
-def _capsule(P, a, b, r):
-    """Signed distance of points P (..., 3) to the capsule of axis a-b and radius r."""
+def _round_cone(P, a, b, ra, rb):
+    """Approximate signed distance to a tapered capsule (radius ra at a, rb at b)."""
     a, b = np.asarray(a, float), np.asarray(b, float)
     ab = b - a
     t = np.clip(((P - a) @ ab) / (ab @ ab), 0.0, 1.0)
-    return np.linalg.norm(P - (a + t[..., None] * ab), axis=-1) - r
+    return np.linalg.norm(P - (a + t[..., None] * ab), axis=-1) - (ra + t * (rb - ra))
 
 
 def _box(P, lo, hi):
@@ -33,11 +33,12 @@ def _box(P, lo, hi):
 
 
 def figures_on_base_mesh(n_figures: int = 3, spacing: float = 24.0, voxel: float = 0.6):
-    """A 3D version of :func:`figures_on_base`: figures of capsules on a slab.
+    """A 3D version of :func:`figures_on_base`: figures of tapered tubes on a slab.
 
-    The surface is the zero level set of a signed distance (union of a box and,
-    per figure, capsules for the stem, torso, two arms and a sphere for the
-    head), extracted by marching cubes at ``voxel`` resolution. Figures are
+    The surface is the zero level set of a signed distance (union of an
+    arched slab and, per figure, tapered capsules for the leg, torso and two
+    bent arms and a sphere for the head), extracted by marching cubes at
+    ``voxel`` resolution. Figures are
     placed at whole-voxel offsets, so the copies are identical meshes up to
     translation, and each figure is mirror-symmetric about its own plane
     x = x0. Returns a :class:`~intrinsym.shapes.Mesh` (closed, genus 0).
@@ -56,16 +57,22 @@ def figures_on_base_mesh(n_figures: int = 3, spacing: float = 24.0, voxel: float
     ys = np.arange(-5.0 - pad, 5.0 + pad + voxel / 2, voxel)
     zs = np.arange(-pad, 24.0 + pad, voxel)
     P = np.stack(np.meshgrid(xs, ys, zs, indexing="ij"), axis=-1)
-    sdf = _box(P, (0.0, -4.0, 0.0), (width, 4.0, 3.0))
+    # the slab: flat top at z = 3, arched underside 1.5-3 deep (no translational
+    # self-isometries, as the 2D base)
+    depth = 1.5 + 1.5 * (1.0 - ((P[..., 0] - width / 2) / (width / 2)) ** 2)
+    sdf = np.maximum(_box(P, (0.0, -2.5, -3.0), (width, 2.5, 3.0)), (3.0 - depth) - P[..., 2])
     for f in range(n_figures):
         x0 = xs[np.argmin(np.abs(xs - (f + 0.5) * step))]
+        # tapered parts, no two alike: a tube of one radius is isometric to
+        # itself along its axis and to every other tube of that radius
         parts = [
-            _capsule(P, (x0, 0, 2.0), (x0, 0, 9.0), 1.2),            # stem
-            _capsule(P, (x0, 0, 9.0), (x0, 0, 16.0), 2.2),           # torso
-            _capsule(P, (x0, 0, 15.0), (x0 - 8.0, 0, 18.0), 0.9),    # left arm
-            _capsule(P, (x0, 0, 15.0), (x0 + 8.0, 0, 18.0), 0.9),    # right arm
+            _round_cone(P, (x0, 0, 2.0), (x0, 0, 9.0), 1.5, 1.0),        # leg (stem)
+            _round_cone(P, (x0, 0, 9.0), (x0, 0, 16.0), 2.0, 2.6),       # torso
             np.linalg.norm(P - np.array([x0, 0, 19.5]), axis=-1) - 2.4,  # head
         ]
+        for side in (-1.0, 1.0):
+            parts += [_round_cone(P, (x0 + side * 1.5, 0, 15.0), (x0 + side * 6.0, 0, 14.0), 1.1, 0.8),
+                      _round_cone(P, (x0 + side * 6.0, 0, 14.0), (x0 + side * 8.0, 0, 19.0), 0.8, 0.5)]
         sdf = np.minimum(sdf, np.minimum.reduce(parts))
     # a level just off zero: the distance is exactly 0 at some grid nodes, where
     # marching cubes would emit zero-area triangles

@@ -181,7 +181,7 @@ def _peel(A, rho):
 
 
 def consistent_core(D, sigma: np.ndarray, *, eps_d: float, tol: float = 0.0, min_agreement: float = 0.9,
-                    max_pairs: int = 6000, first=None) -> np.ndarray:
+                    max_pairs: int = 3000, first=None) -> np.ndarray:
     """The largest mostly mutually consistent subset of ``sigma`` (a boolean mask).
 
     Pairs of one intrinsic isometry satisfy (1) with each other (Lemma 1), so

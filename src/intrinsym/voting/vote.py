@@ -20,6 +20,7 @@ from __future__ import annotations
 from dataclasses import dataclass, field
 
 import numpy as np
+from numba import njit, prange
 
 from .._log import logger, progress
 from .._rng import as_generator
@@ -102,6 +103,34 @@ class _WidthStratified:
         return (int(self.i[k]), int(self.j[k]))
 
 
+@njit(cache=True, parallel=True)
+def _closest_rows(C, D, min_width, k):
+    """For every row of C, the k rows nearest in L1 (among j with D[i, j] >= min_width).
+
+    L1 between cumulative histograms is the 1D earth mover's distance of the
+    histograms. Row by row, so no (n, n, bins) temporary (2.3 GB at n = 3000).
+    """
+    n, b = C.shape
+    k = min(k, n)
+    partners = np.zeros((n, k), np.int64)
+    ok = np.zeros((n, k), np.bool_)
+    for i in prange(n):
+        dist = np.empty(n)
+        for j in range(n):
+            if D[i, j] < min_width:
+                dist[j] = np.inf
+            else:
+                acc = 0.0
+                for t in range(b):
+                    acc += abs(C[i, t] - C[j, t])
+                dist[j] = acc
+        order = np.argsort(dist, kind="mergesort")[:k]
+        for t in range(k):
+            partners[i, t] = order[t]
+            ok[i, t] = np.isfinite(dist[order[t]])
+    return partners, ok
+
+
 class _SignatureProposal:
     """Propose alpha = {x, x'} with x' among the points whose distance histogram is closest to x's.
 
@@ -116,15 +145,12 @@ class _SignatureProposal:
     def __init__(self, D, min_width, candidates=10, bins=32):
         L = D.max()
         n = len(D)
-        H = np.stack([np.histogram(row, bins=bins, range=(0, L))[0] for row in D]).astype(np.float64)
-        H /= H.sum(axis=1, keepdims=True)
-        C = np.cumsum(H, axis=1)
-        # L1 between cumulative histograms: the 1D earth mover's distance of the rows
-        dist = np.abs(C[:, None, :] - C[None, :, :]).sum(axis=2)
-        dist[D < min_width] = np.inf
+        # histogram of every row over [0, L] at once (np.histogram row by row: seconds at n = 3,000)
+        b = np.minimum((D * (bins / L)).astype(np.int64), bins - 1)
+        H = np.bincount((np.arange(n)[:, None] * bins + b).ravel(), minlength=n * bins).reshape(n, bins)
+        H = H / n
         k = min(candidates, n - 1)
-        self.partners = np.argsort(dist, axis=1)[:, :k]
-        self.ok = np.isfinite(np.take_along_axis(dist, self.partners, axis=1))
+        self.partners, self.ok = _closest_rows(np.cumsum(H, axis=1), D, float(min_width), k)
         self.fallback = _WidthStratified(D, min_width)
 
     def __call__(self, gen):
