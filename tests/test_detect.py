@@ -80,6 +80,7 @@ def test_bad_parameters_are_one_line_errors(argv, pattern, tmp_path, capsys):
 
 @pytest.mark.parametrize("kw, pattern", [({"scale_min_share": 1.0}, "scale_min_share"),
                                          ({"map_agreement": 0}, "map_agreement"),
+                                         ({"k_min_symmetries": 0}, "k_min_symmetries"),
                                          ({"pairs_per_sample": -1.0}, "pairs_per_sample"),
                                          ({"ssm_affinity": "cosine"}, "ssm_affinity"),
                                          ({"alpha_sampling": "greedy"}, "alpha_sampling")])
@@ -139,19 +140,19 @@ def _runs(failing):
 # copies together at one scale, and one per copy at a smaller scale. Marked
 # runs do not meet it yet; a strict xfail turns red the day one does, so the
 # mark must then go.
-@pytest.mark.parametrize("n_figures, seed", _runs({(2, 1), (3, 0), (3, 1), (3, 2)}))
+@pytest.mark.parametrize("n_figures, seed", _runs(set()))
 def test_copies_together_at_one_scale(n_figures, seed):
     group, _ = _scene_ious(n_figures, seed)
     assert group >= 0.5
 
 
-@pytest.mark.parametrize("n_figures, seed", _runs({(2, 0), (2, 1), (2, 2), (3, 0), (3, 1)}))
+@pytest.mark.parametrize("n_figures, seed", _runs({(2, 0), (3, 1)}))
 def test_each_copy_at_a_smaller_scale(n_figures, seed):
     _, copies = _scene_ious(n_figures, seed)
     assert min(copies) >= 0.5, copies
 
 
-@pytest.mark.parametrize("seed", [0, pytest.param(1, marks=_GOAL), 2])
+@pytest.mark.parametrize("seed", [0, 1, 2])
 def test_one_mirror_symmetric_figure(seed):
     from intrinsym.evaluation import best_match
 

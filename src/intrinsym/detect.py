@@ -59,7 +59,13 @@ DEFAULTS = dict(
     as_map=True,
     map_agreement=0.9,
     n_bins=10,           # l, paper (Sec. 5)
-    sigma_b=0.2,         # paper (Sec. 5)
+    # IDP weight width, relative to L_X (paper 0.2). With 0.2 a voted set's
+    # pairs get IDPs that differ with where they lie, so the scale clusters cut
+    # every set into width bands (a figure's arms apart from its waist; the
+    # clustering always took k_max = 10). With 0.5 the pairs of one set look
+    # alike and the scene's two levels come out: over six runs the figures
+    # together 0.68-0.87 IoU (0.42-0.66 with 0.2), each figure 0.46-0.83.
+    sigma_b=0.5,
     # ZP local scaling (K = 7), as the paper cites, with the K-th neighbour
     # counted outside the pair's own voted set: the pairs of one set share an
     # IDP, plain local scaling cut them off as components of their own and the
@@ -86,13 +92,20 @@ DEFAULTS = dict(
     # removed the two-scale collapse but did not raise the mean copy IoU over six
     # runs (0.32 vs 0.34): kept as an option.
     scale_min_share=0.0,
+    # Fewest symmetry clusters per scale (ZP's search starts at 2). 1 lets a
+    # scale whose pairs form one domain (the figures together) stay whole: with
+    # 2 the copies came out in 2+ pieces and the best group IoU was <= 0.37 on
+    # four of six runs at sigma_b = 0.5. One cluster wins unless some k >= 2
+    # aligns within 1e-3 of perfectly (disconnected pieces).
+    k_min_symmetries=1,
     k_max_symmetries=10,
     max_rounds=20000,
 )
 
 #: The paper's literal reading, for comparison: ``detect(shape, **PAPER)``.
 PAPER = dict(DEFAULTS, tol=0.0, p_e=0.00003, p_t=0.001, alpha_sampling="uniform", fresh_alpha=False,
-             beta_radius=None, as_map=False, ssm_affinity="local", scm_sigma=0.01, scm_coverage=0.9)
+             beta_radius=None, as_map=False, sigma_b=0.2, ssm_affinity="local", scm_sigma=0.01, scm_coverage=0.9,
+             k_min_symmetries=2)
 
 
 def _check_parameters(p: dict) -> None:
@@ -116,7 +129,8 @@ def _check_parameters(p: dict) -> None:
         raise InputError(f"tol must be >= 0, got {p['tol']!r}")
     if int(p["scm_smax_samples"]) != p["scm_smax_samples"] or p["scm_smax_samples"] < 0:
         raise InputError(f"scm_smax_samples must be a non-negative integer, got {p['scm_smax_samples']!r}")
-    for name in ("n_bins", "ssm_neighbours", "scm_knn", "k_max_scales", "k_max_symmetries", "max_rounds"):
+    for name in ("n_bins", "ssm_neighbours", "scm_knn", "k_max_scales", "k_min_symmetries", "k_max_symmetries",
+                 "max_rounds"):
         if int(p[name]) != p[name] or p[name] < 1:
             raise InputError(f"{name} must be a positive integer, got {p[name]!r}")
     if p["ssm_affinity"] not in ("local", "local-sets", "global"):
@@ -134,13 +148,14 @@ def _affinity(dist: np.ndarray, how: str, K: int, groups=None) -> np.ndarray:
     return gaussian_affinity(dist, float(np.median(off)) if len(off) else 1.0)
 
 
-def _cluster(affinity: np.ndarray, k_max: int, gen) -> np.ndarray:
+def _cluster(affinity: np.ndarray, k_max: int, gen, k_min: int = 2) -> np.ndarray:
     from .clustering import self_tuning_spectral_clustering
 
     m = len(affinity)
     if m < 3:
         return np.zeros(m, np.int64)
-    return self_tuning_spectral_clustering(affinity, k_max=min(k_max, m - 1), rng=gen).labels
+    k_max = min(k_max, m - 1)
+    return self_tuning_spectral_clustering(affinity, k_max=k_max, k_min=min(k_min, k_max), rng=gen).labels
 
 
 def _cluster_peeling(affinity: np.ndarray, k_max: int, gen, min_share: float, rounds: int = 6) -> np.ndarray:
@@ -202,7 +217,7 @@ def scales_and_symmetries(D, positions, voting, p, gen, timings):
                                       coverage=p["scm_coverage"], knn=p["scm_knn"],
                                       translation_bound=p["translation_bound"],
                                       s_max_samples=p["scm_smax_samples"], rng=gen)
-        labels = _cluster(scm.affinity, p["k_max_symmetries"], gen)
+        labels = _cluster(scm.affinity, p["k_max_symmetries"], gen, p["k_min_symmetries"])
         pairs = voting.pairs[members]
         local = np.full(len(D), -1, np.int64)
         local[scm.points] = np.arange(len(scm.points))
