@@ -146,7 +146,7 @@ def test_copies_together_at_one_scale(n_figures, seed):
     assert group >= 0.5
 
 
-@pytest.mark.parametrize("n_figures, seed", _runs({(2, 0), (3, 1)}))
+@pytest.mark.parametrize("n_figures, seed", _runs({(2, 0), (3, 0), (3, 1)}))
 def test_each_copy_at_a_smaller_scale(n_figures, seed):
     _, copies = _scene_ious(n_figures, seed)
     assert min(copies) >= 0.5, copies

@@ -510,3 +510,27 @@ def test_local_scales_counted_outside_the_own_group():
     # K larger than the points of other groups: the plain scale is kept
     plain = local_scaling_affinity(d, K=4)
     np.testing.assert_allclose(local_scaling_affinity(d, K=4, groups=np.zeros(7, int)), plain)
+
+
+def test_overwrite_affinity_gives_the_same_clustering():
+    rng = np.random.default_rng(5)
+    pts = np.r_[rng.normal(0, 0.3, (40, 2)), rng.normal(3, 0.3, (40, 2)), rng.normal((0, 3), 0.3, (40, 2))]
+    a = local_scaling_affinity(np.linalg.norm(pts[:, None] - pts[None], axis=2), K=7)
+    ref = self_tuning_spectral_clustering(a.copy(), rng=0)
+    got = self_tuning_spectral_clustering(a, rng=0, overwrite_affinity=True)
+    np.testing.assert_array_equal(got.labels, ref.labels)
+    assert got.k == ref.k == 3
+
+
+def test_sparse_products_match_dense_eigenvectors():
+    # far-apart blobs: most locally scaled affinities underflow, the CSR path is taken
+    from intrinsym.clustering.spectral import _sparse_if_worth_it
+
+    rng = np.random.default_rng(6)
+    pts = np.r_[[rng.normal(c, 0.2, (60, 2)) for c in ((0, 0), (5, 0), (0, 5), (5, 5))]].reshape(-1, 2)
+    lap = normalized_affinity(local_scaling_affinity(np.linalg.norm(pts[:, None] - pts[None], axis=2), K=7))
+    sp = _sparse_if_worth_it(lap)
+    assert not isinstance(sp, np.ndarray)
+    x = rng.normal(size=len(lap))
+    np.testing.assert_allclose(sp @ x, lap @ x, atol=1e-10)
+    assert isinstance(_sparse_if_worth_it(np.ones((5, 5))), np.ndarray)  # dense stays dense

@@ -155,7 +155,9 @@ def _cluster(affinity: np.ndarray, k_max: int, gen, k_min: int = 2) -> np.ndarra
     if m < 3:
         return np.zeros(m, np.int64)
     k_max = min(k_max, m - 1)
-    return self_tuning_spectral_clustering(affinity, k_max=k_max, k_min=min(k_min, k_max), rng=gen).labels
+    # the affinities are built here for this call only: no private copy needed
+    return self_tuning_spectral_clustering(affinity, k_max=k_max, k_min=min(k_min, k_max), rng=gen,
+                                           overwrite_affinity=True).labels
 
 
 def _cluster_peeling(affinity: np.ndarray, k_max: int, gen, min_share: float, rounds: int = 6) -> np.ndarray:
@@ -169,6 +171,8 @@ def _cluster_peeling(affinity: np.ndarray, k_max: int, gen, min_share: float, ro
     the remaining points are clustered again, up to ``rounds`` times.
     """
     m = len(affinity)
+    if min_share <= 0:
+        return _cluster(affinity, k_max, gen)
     labels = np.full(m, -1, np.int64)
     todo = np.arange(m)
     next_label = 0

@@ -57,7 +57,7 @@ from typing import Mapping
 
 import numpy as np
 import scipy.linalg
-from numba import njit
+from numba import njit, prange
 from scipy.sparse.linalg import ArpackError, ArpackNoConvergence, LinearOperator, eigsh
 
 from .._rng import as_generator
@@ -210,7 +210,7 @@ def _scan_square(a, sym_rtol):
     return bad_finite, bad_neg, bad_sym
 
 
-def _as_square(x, name: str) -> np.ndarray:
+def _as_square(x, name: str, copy: bool = True) -> np.ndarray:
     if hasattr(x, "toarray") and not isinstance(x, np.ndarray):
         raise InputError(f"{name} must be a dense (n, n) array, got a sparse {type(x).__name__}")
     try:
@@ -224,8 +224,8 @@ def _as_square(x, name: str) -> np.ndarray:
     if a.shape[0] < 2:
         raise InputError(f"{name} must have at least 2 points, got n={a.shape[0]}")
     out = np.ascontiguousarray(a, dtype=np.float64)
-    if not isinstance(x, (list, tuple)) and np.may_share_memory(out, a):
-        out = out.copy()  # never modify the caller's array
+    if copy and not isinstance(x, (list, tuple)) and np.may_share_memory(out, a):
+        out = out.copy()  # never modify the caller's array (unless it said so)
     return out
 
 
@@ -308,18 +308,28 @@ def local_scales(dist, K: int = 7) -> np.ndarray:
 def _local_scales(d: np.ndarray, K: int, groups=None) -> np.ndarray:
     n = d.shape[0]
     kk = min(K, n - 1)
-    off = d.copy()
-    np.fill_diagonal(off, np.inf)  # the point itself is not its own neighbour
-    plain = np.partition(off, kk - 1, axis=1)[:, kk - 1].copy()
+    # each point its own group: the K-th neighbour, the point itself not counted
+    plain = _kth_outside_group(d, np.arange(n), kk)
     if groups is None:
         return plain
-    g = np.asarray(groups)
-    off[g[:, None] == g[None, :]] = np.inf
-    others = (g[None, :] != g[:, None]).sum(axis=1)
-    out = plain
-    ok = others >= kk
-    if ok.any():
-        out[ok] = np.partition(off[ok], kk - 1, axis=1)[:, kk - 1]
+    others = _kth_outside_group(d, np.asarray(groups, np.int64), kk)
+    return np.where(np.isfinite(others), others, plain)
+
+
+@njit(cache=True, parallel=True)
+def _kth_outside_group(d, g, k):
+    """Row by row, the k-th smallest entry among columns of another group (inf if fewer)."""
+    n = d.shape[0]
+    out = np.full(n, np.inf)
+    for i in prange(n):
+        vals = np.empty(n)
+        c = 0
+        for j in range(n):
+            if g[j] != g[i]:
+                vals[c] = d[i, j]
+                c += 1
+        if c >= k:
+            out[i] = np.partition(vals[:c], k - 1)[k - 1]
     return out
 
 
@@ -360,13 +370,16 @@ def local_scaling_affinity(dist, K: int = 7, groups=None) -> np.ndarray:
     positive = sigma[sigma > 0]
     floor = float(positive.min()) if positive.size else 1.0
     sigma = np.maximum(sigma, floor)
-    a = d * d
-    a /= sigma[:, None]
-    a /= sigma[None, :]
-    np.negative(a, out=a)
-    np.exp(a, out=a)
-    np.fill_diagonal(a, 0.0)
-    return a
+    _scaled_gaussian_inplace(d, sigma)  # d is a private copy: no second n x n array
+    return d
+
+
+@njit(cache=True, parallel=True)
+def _scaled_gaussian_inplace(d, sigma):
+    n = d.shape[0]
+    for i in prange(n):
+        for j in range(n):
+            d[i, j] = 0.0 if i == j else np.exp(-(d[i, j] * d[i, j]) / (sigma[i] * sigma[j]))
 
 
 def gaussian_affinity(dist, sigma: float) -> np.ndarray:
@@ -402,9 +415,9 @@ def gaussian_affinity(dist, sigma: float) -> np.ndarray:
 # --------------------------------------------------------------------------
 
 
-def _prepare_affinity(affinity, sym_rtol: float) -> np.ndarray:
+def _prepare_affinity(affinity, sym_rtol: float, overwrite: bool = False) -> np.ndarray:
     """Validated float64 copy, symmetrised ``(A + A^T)/2``, zero diagonal."""
-    a = _as_square(affinity, "affinity")  # a private copy
+    a = _as_square(affinity, "affinity", copy=not overwrite)  # a private copy unless overwrite
     _check_square(a, "affinity", sym_rtol)
     _symmetrize_inplace(a)
     np.fill_diagonal(a, 0.0)
@@ -493,6 +506,53 @@ def _components(lap, active, tol):
     return comp, c
 
 
+def _sparse_if_worth_it(lap: np.ndarray, drop: float = 1e-12, max_share: float = 0.25):
+    """``lap`` as CSR without its entries ``<= drop`` when few remain, else as it is.
+
+    Locally scaled Gaussian affinities are mostly underflow-small: every
+    Lanczos step is one product with ``lap``, and on the 3D scene's SSM (6,000
+    pairs) those dense products took most of the clustering time. Dropping
+    entries of at most ``1e-12`` changes ``lap @ x`` by at most
+    ``1e-12 * sqrt(n) * |x|``, far below ARPACK's tolerance.
+    """
+    import scipy.sparse
+
+    counts = _row_counts_above(lap, drop)
+    if counts.sum() > max_share * lap.size:
+        return lap
+    indptr = np.zeros(len(lap) + 1, np.int64)
+    np.cumsum(counts, out=indptr[1:])
+    indices, data = _csr_fill(lap, drop, indptr)
+    return scipy.sparse.csr_matrix((data, indices, indptr), shape=lap.shape)
+
+
+@njit(cache=True, parallel=True)
+def _row_counts_above(a, drop):
+    n = a.shape[0]
+    counts = np.zeros(n, np.int64)
+    for i in prange(n):
+        c = 0
+        for j in range(a.shape[1]):
+            if a[i, j] > drop:
+                c += 1
+        counts[i] = c
+    return counts
+
+
+@njit(cache=True, parallel=True)
+def _csr_fill(a, drop, indptr):
+    indices = np.empty(indptr[-1], np.int64)
+    data = np.empty(indptr[-1])
+    for i in prange(a.shape[0]):
+        k = indptr[i]
+        for j in range(a.shape[1]):
+            if a[i, j] > drop:
+                indices[k] = j
+                data[k] = a[i, j]
+                k += 1
+    return indices, data
+
+
 def _arpack_top(
     lap: np.ndarray, m: int, rng: np.random.Generator, tol: float, max_rounds: int, check_restarts: int = 4
 ):
@@ -507,6 +567,7 @@ def _arpack_top(
     and the set re-solved by Rayleigh-Ritz on ``[V, w]``.
     """
     size = lap.shape[0]
+    lap = _sparse_if_worth_it(lap)
     v0 = rng.uniform(-1.0, 1.0, size)
     w, v = eigsh(lap, k=m, which="LA", v0=v0, ncv=min(size, max(2 * m + 1, 40)), tol=tol)
     order = np.argsort(-w, kind="stable")
@@ -1010,6 +1071,7 @@ def self_tuning_spectral_clustering(
     dense_limit: int = DEFAULT_DENSE_LIMIT,
     split_tol: float = DEFAULT_SPLIT_TOL,
     eigen_tol: float = DEFAULT_EIGEN_TOL,
+    overwrite_affinity: bool = False,
 ) -> SpectralClustering:
     """Cluster by rotating eigenvectors; choose the number of clusters (ZP 2004).
 
@@ -1070,6 +1132,9 @@ def self_tuning_spectral_clustering(
         ARPACK's relative residual tolerance (``0`` = machine precision).
         Eigenvectors of well-separated eigenvalues come out far more
         accurate than this; halving the work against ``0`` on dense spectra.
+    overwrite_affinity : bool, default False
+        Allow a float64 C-contiguous ``affinity`` to be used as working
+        memory (as scipy's ``overwrite_a``): no private n x n copy.
 
     Returns
     -------
@@ -1119,7 +1184,8 @@ def self_tuning_spectral_clustering(
     *Labels* are renumbered by first appearance; a rotated column that wins
     no point leaves no label, so ``k`` can be below ``k_rotation``.
     """
-    a = _prepare_affinity(affinity, _as_float(symmetry_tol, "symmetry_tol", nonneg=True))
+    a = _prepare_affinity(affinity, _as_float(symmetry_tol, "symmetry_tol", nonneg=True),
+                          overwrite=bool(overwrite_affinity))
     n = a.shape[0]
     if k is not None:
         k_fixed = _as_int(k, "k", 1, n)

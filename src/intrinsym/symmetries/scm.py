@@ -72,7 +72,7 @@ def _nearest_among(X, nbr, p, t, sign):
 
 
 @njit(cache=True, parallel=True)
-def _translation_bounds(D, X, nbr):
+def _translation_bounds(D, X, nbr, stride):
     m, k = nbr.shape
     out = np.full((m, k), np.inf)
     for a in prange(m):
@@ -83,7 +83,7 @@ def _translation_bounds(D, X, nbr):
             t = X[b] - X[a]
             total = 0.0
             count = 0
-            for p in range(m):
+            for p in range(0, m, stride):
                 best, _ = _nearest_among(X, nbr, p, t, 1.0)
                 # mutual: p must be the nearest to x_best - t among best and its neighbours
                 back, bd = _nearest_among(X, nbr, best, t, -1.0)
@@ -100,7 +100,8 @@ def _translation_bounds(D, X, nbr):
     return out
 
 
-def translation_bounds(D_local: np.ndarray, X: np.ndarray, knn: int) -> tuple[np.ndarray, np.ndarray]:
+def translation_bounds(D_local: np.ndarray, X: np.ndarray, knn: int,
+                       max_points: int = 256) -> tuple[np.ndarray, np.ndarray]:
     """Upper bounds D_t for each point and its ``knn`` Euclidean neighbours.
 
     Parameters
@@ -108,6 +109,10 @@ def translation_bounds(D_local: np.ndarray, X: np.ndarray, knn: int) -> tuple[np
     D_local : (m, m) intrinsic distances between the points.
     X : (m, d) their positions (a translation is a rigid map of the embedding).
     knn : neighbours per point.
+    max_points : the RMS of eq. (2) runs over every ``ceil(m / max_points)``-th
+        point's correspondence only: the cost is otherwise m^2 knn^2 per scale
+        (6.2 s of a 26 s run on the 3D scene, 3,000 samples), and an RMS over
+        a few hundred correspondences is already steady.
 
     Returns
     -------
@@ -117,7 +122,8 @@ def translation_bounds(D_local: np.ndarray, X: np.ndarray, knn: int) -> tuple[np
     m = len(X)
     k = min(knn, m - 1)
     nbr = cKDTree(X).query(X, k=k + 1)[1][:, 1:].astype(np.int64)
-    bound = _translation_bounds(np.ascontiguousarray(D_local), np.ascontiguousarray(X, np.float64), nbr)
+    stride = max(1, -(-m // max_points))
+    bound = _translation_bounds(np.ascontiguousarray(D_local), np.ascontiguousarray(X, np.float64), nbr, stride)
     return nbr, bound
 
 

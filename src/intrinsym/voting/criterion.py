@@ -175,7 +175,7 @@ def _peel(A, rho):
         alive[worst] = False
         left -= 1
         for b in range(m):
-            if alive[b] and A[b, worst]:
+            if alive[b] and A[worst, b]:  # A is symmetric: read the row, not the column
                 degree[b] -= 1
     return alive
 

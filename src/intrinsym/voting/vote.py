@@ -88,12 +88,18 @@ class _WidthStratified:
         w = D[iu]
         keep = w >= min_width
         self.i, self.j, w = iu[0][keep], iu[1][keep], w[keep]
-        order = np.argsort(w, kind="stable")
-        self.i, self.j, w = self.i[order], self.j[order], w[order]
-        edges = np.linspace(w[0], w[-1], bins + 1) if len(w) else np.zeros(1)
-        self.starts = np.searchsorted(w, edges[:-1], side="left")
-        self.ends = np.searchsorted(w, edges[1:], side="right")
-        self.nonempty = np.flatnonzero(self.ends > self.starts)
+        if len(w) == 0:
+            self.nonempty = np.zeros(0, np.int64)
+            return
+        lo, hi = float(w.min()), float(w.max())
+        # bins of equal width over [lo, hi]; a counting sort by bin (no sort by width: 4.5M pairs at n = 3,000)
+        b = np.minimum(((w - lo) * (bins / (hi - lo if hi > lo else 1.0))).astype(np.int64), bins - 1)
+        order = np.argsort(b.astype(np.uint8), kind="stable")
+        self.i, self.j = self.i[order], self.j[order]
+        counts = np.bincount(b, minlength=bins)
+        self.ends = np.cumsum(counts)
+        self.starts = self.ends - counts
+        self.nonempty = np.flatnonzero(counts > 0)
 
     def __call__(self, gen):
         if len(self.nonempty) == 0:
@@ -250,7 +256,8 @@ def vote(D: np.ndarray, *, eps_d: float = 0.03, p_e: float = 0.00003, p_t: float
                         choices = choices[close]
                 beta = tuple(int(v) for v in choices[gen.integers(len(choices))])
                 sigma = filter_satisfying(D, first, beta, eps_d=eps_d, tol=tol)
-            sigma = np.unique(np.vstack([sigma, [alpha], [beta]]), axis=0)
+            codes = np.unique(np.r_[sigma[:, 0] * n + sigma[:, 1], alpha[0] * n + alpha[1], beta[0] * n + beta[1]])
+            sigma = np.stack([codes // n, codes % n], axis=1)
             if as_map:
                 sigma = as_partial_map(D, sigma, alpha, beta, eps_d=eps_d, tol=tol, min_agreement=map_agreement)
                 if not ((sigma == alpha).all(1).any() and (sigma == beta).all(1).any()):
