@@ -80,7 +80,7 @@ def test_bad_parameters_are_one_line_errors(argv, pattern, tmp_path, capsys):
 
 @pytest.mark.parametrize("kw, pattern", [({"scale_min_share": 1.0}, "scale_min_share"),
                                          ({"map_agreement": 0}, "map_agreement"),
-                                         ({"k_min_symmetries": 0}, "k_min_symmetries"),
+                                         ({"symmetry_split_quality": 1.5}, "symmetry_split_quality"),
                                          ({"pairs_per_sample": -1.0}, "pairs_per_sample"),
                                          ({"ssm_affinity": "cosine"}, "ssm_affinity"),
                                          ({"alpha_sampling": "greedy"}, "alpha_sampling")])

@@ -92,12 +92,13 @@ DEFAULTS = dict(
     # removed the two-scale collapse but did not raise the mean copy IoU over six
     # runs (0.32 vs 0.34): kept as an option.
     scale_min_share=0.0,
-    # Fewest symmetry clusters per scale (ZP's search starts at 2). 1 lets a
-    # scale whose pairs form one domain (the figures together) stay whole: with
-    # 2 the copies came out in 2+ pieces and the best group IoU was <= 0.37 on
-    # four of six runs at sigma_b = 0.5. One cluster wins unless some k >= 2
-    # aligns within 1e-3 of perfectly (disconnected pieces).
-    k_min_symmetries=1,
+    # A scale's points become several symmetries only when the best split
+    # (k >= 2) reaches this rotation quality; otherwise they form one (not in
+    # the paper: ZP's search starts at k = 2 and cut the figures-together
+    # domain into pieces, best group IoU <= 0.37 on four of six scene runs).
+    # Measured best qualities: 0.96-0.97 for the scene's one-domain scales,
+    # 1.0 for its disconnected per-figure scale; 0.96-1.0 on MPEG-7 shapes.
+    symmetry_split_quality=0.99,
     k_max_symmetries=10,
     max_rounds=20000,
 )
@@ -105,7 +106,7 @@ DEFAULTS = dict(
 #: The paper's literal reading, for comparison: ``detect(shape, **PAPER)``.
 PAPER = dict(DEFAULTS, tol=0.0, p_e=0.00003, p_t=0.001, alpha_sampling="uniform", fresh_alpha=False,
              beta_radius=None, as_map=False, sigma_b=0.2, ssm_affinity="local", scm_sigma=0.01, scm_coverage=0.9,
-             k_min_symmetries=2)
+             symmetry_split_quality=0.0)
 
 
 def _check_parameters(p: dict) -> None:
@@ -129,8 +130,9 @@ def _check_parameters(p: dict) -> None:
         raise InputError(f"tol must be >= 0, got {p['tol']!r}")
     if int(p["scm_smax_samples"]) != p["scm_smax_samples"] or p["scm_smax_samples"] < 0:
         raise InputError(f"scm_smax_samples must be a non-negative integer, got {p['scm_smax_samples']!r}")
-    for name in ("n_bins", "ssm_neighbours", "scm_knn", "k_max_scales", "k_min_symmetries", "k_max_symmetries",
-                 "max_rounds"):
+    if not (0 <= p["symmetry_split_quality"] <= 1):
+        raise InputError(f"symmetry_split_quality must be in [0, 1], got {p['symmetry_split_quality']!r}")
+    for name in ("n_bins", "ssm_neighbours", "scm_knn", "k_max_scales", "k_max_symmetries", "max_rounds"):
         if int(p[name]) != p[name] or p[name] < 1:
             raise InputError(f"{name} must be a positive integer, got {p[name]!r}")
     if p["ssm_affinity"] not in ("local", "local-sets", "global"):
@@ -148,16 +150,25 @@ def _affinity(dist: np.ndarray, how: str, K: int, groups=None) -> np.ndarray:
     return gaussian_affinity(dist, float(np.median(off)) if len(off) else 1.0)
 
 
-def _cluster(affinity: np.ndarray, k_max: int, gen, k_min: int = 2) -> np.ndarray:
+def _cluster(affinity: np.ndarray, k_max: int, gen, split_quality: float | None = None) -> np.ndarray:
+    """Self-tuning spectral clustering; with ``split_quality``, one cluster unless a split aligns that well.
+
+    ZP's search starts at k = 2. A scale whose points form one domain (the
+    figures together, linked by their symmetric pairs) still gets cut in two
+    or more there. With ``split_quality`` the best k >= 2 is kept only when
+    its rotation quality Q reaches that value; otherwise all points form one
+    cluster (ZP's own rule with k = 1 allowed is the case 1 - 1e-3, since Q_1 = 1).
+    """
     from .clustering import self_tuning_spectral_clustering
 
     m = len(affinity)
     if m < 3:
         return np.zeros(m, np.int64)
-    k_max = min(k_max, m - 1)
     # the affinities are built here for this call only: no private copy needed
-    return self_tuning_spectral_clustering(affinity, k_max=k_max, k_min=min(k_min, k_max), rng=gen,
-                                           overwrite_affinity=True).labels
+    res = self_tuning_spectral_clustering(affinity, k_max=min(k_max, m - 1), rng=gen, overwrite_affinity=True)
+    if split_quality is not None and max(res.qualities.values()) < split_quality:
+        return np.zeros(m, np.int64)
+    return res.labels
 
 
 def _cluster_peeling(affinity: np.ndarray, k_max: int, gen, min_share: float, rounds: int = 6) -> np.ndarray:
@@ -221,7 +232,7 @@ def scales_and_symmetries(D, positions, voting, p, gen, timings):
                                       coverage=p["scm_coverage"], knn=p["scm_knn"],
                                       translation_bound=p["translation_bound"],
                                       s_max_samples=p["scm_smax_samples"], rng=gen)
-        labels = _cluster(scm.affinity, p["k_max_symmetries"], gen, p["k_min_symmetries"])
+        labels = _cluster(scm.affinity, p["k_max_symmetries"], gen, p["symmetry_split_quality"])
         pairs = voting.pairs[members]
         local = np.full(len(D), -1, np.int64)
         local[scm.points] = np.arange(len(scm.points))
