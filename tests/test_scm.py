@@ -38,3 +38,16 @@ def test_far_translation_bound_of_a_grid_is_zero():
     D = np.linalg.norm(X[:, None] - X[None], axis=2)
     pairs = np.array([[0, 55], [3, 99], [12, 47]])
     np.testing.assert_allclose(far_translation_bounds(D, X, pairs), 0, atol=1e-12)
+
+
+def test_strided_translation_bound_stays_close_to_the_full_one():
+    # the RMS of eq. (2) over every k-th correspondence estimates the full one
+    rng = np.random.default_rng(1)
+    X = rng.uniform(0, 20, (700, 2))
+    D = np.linalg.norm(X[:, None] - X[None], axis=2) * (1 + 0.2 * (X[:, None, 1] + X[None, :, 1]) / 40)
+    _, full = translation_bounds(D, X, knn=6, max_points=10_000)
+    _, strided = translation_bounds(D, X, knn=6, max_points=100)  # every 7th point
+    ok = np.isfinite(full) & np.isfinite(strided)
+    assert ok.mean() > 0.9
+    rel = np.abs(strided[ok] - full[ok]) / np.maximum(full[ok], 1e-12)
+    assert np.median(rel) < 0.1 and not np.allclose(strided[ok], full[ok])
