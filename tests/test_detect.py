@@ -159,3 +159,21 @@ def test_one_mirror_symmetric_figure(seed):
     res = detect(figures_on_base(1), rng=seed, cache=False)
     lab = figure_index(res.samples.positions, n_figures=1)
     assert best_match(res, np.flatnonzero(lab == 1))[0] >= 0.5
+
+
+def test_paper_flag_and_overrides(tmp_path, capsys):
+    from intrinsym.detect import DEFAULTS, PAPER
+
+    assert main(["demo", "--out", str(tmp_path / "p"), "-n", "200", "-q", "--paper", "--sigma-b", "0.3"]) == 0
+    got = json.loads((tmp_path / "p" / "result.json").read_text())["parameters"]
+    assert got["sigma_b"] == 0.3  # an explicit flag wins over --paper
+    assert got["scm_coverage"] == PAPER["scm_coverage"] != DEFAULTS["scm_coverage"]
+    assert got["ssm_affinity"] == "local" and got["translation_bound"] is True
+    assert main(["demo", "--out", str(tmp_path / "d"), "-n", "200", "-q", "--ssm-affinity", "global",
+                 "--no-translation-bound", "--split-quality", "0"]) == 0
+    got = json.loads((tmp_path / "d" / "result.json").read_text())["parameters"]
+    assert got["ssm_affinity"] == "global" and got["translation_bound"] is False
+    assert got["symmetry_split_quality"] == 0 and got["scm_coverage"] == DEFAULTS["scm_coverage"]
+    code = main(["demo", "--out", str(tmp_path / "e"), "--split-quality", "2"])
+    err = capsys.readouterr().err
+    assert code == 2 and "symmetry_split_quality" in err and len(err.strip().splitlines()) == 1

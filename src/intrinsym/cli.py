@@ -55,24 +55,35 @@ def _detection_options(p: argparse.ArgumentParser) -> None:
     p.add_argument("--samples", "-n", type=_positive_int, default=None, metavar="N",
                    help="samples (default 500 for 2D, 3000 for 3D, as in the paper)")
     p.add_argument("--seed", type=_positive_int, default=0, help="random seed (default 0)")
-    g = p.add_argument_group("parameters of the paper (defaults: the paper's unless noted)")
-    g.add_argument("--eps-d", type=_float, default=D["eps_d"], help=f"criterion (1) tolerance (default {D['eps_d']})")
-    g.add_argument("--p-e", type=_float, default=D["p_e"],
+    g = p.add_argument_group("parameters (defaults: intrinsym.detect.DEFAULTS; --paper: the paper's values)")
+    S = argparse.SUPPRESS  # a flag not given leaves the default (or the --paper value) in place
+    g.add_argument("--paper", action="store_true",
+                   help="start from the paper's literal values (intrinsym.detect.PAPER) instead of the defaults")
+    g.add_argument("--eps-d", type=_float, default=S, help=f"criterion (1) tolerance (default {D['eps_d']})")
+    g.add_argument("--p-e", type=_float, default=S,
                    help=f"keep a voted set above p_e*N pairs (default: above {D['set_pairs_per_sample']}*n pairs)")
-    g.add_argument("--p-t", type=_float, default=D["p_t"],
+    g.add_argument("--p-t", type=_float, default=S,
                    help="stop voting at p_t*N pairs (default: --pairs-per-sample instead)")
-    g.add_argument("--pairs-per-sample", type=_float, default=D["pairs_per_sample"],
+    g.add_argument("--pairs-per-sample", type=_float, default=S,
                    help="without --p-t, stop voting at this many pairs per sample (default 4 in 2D, 2 in 3D)")
-    g.add_argument("--min-width", type=_float, default=D["min_width"],
+    g.add_argument("--min-width", type=_float, default=S,
                    help=f"near-identity guard, in sample spacings (default {D['min_width']})")
-    g.add_argument("--tol", type=_float, default=D["tol"],
+    g.add_argument("--tol", type=_float, default=S,
                    help=f"absolute tolerance floor of (1), in sample spacings (default {D['tol']})")
-    g.add_argument("--bins", type=_positive_int, default=D["n_bins"], help=f"IDP bins l (default {D['n_bins']})")
-    g.add_argument("--sigma-b", type=_float, default=D["sigma_b"], help=f"IDP weight width (default {D['sigma_b']})")
-    g.add_argument("--ssm-affinity", choices=("local", "global"), default=D["ssm_affinity"],
-                   help=f"SSM kernel width: local scaling or one global width (default {D['ssm_affinity']})")
-    g.add_argument("--scm-sigma", type=_float, default=D["scm_sigma"], help=f"SCM kernel width (default {D['scm_sigma']})")
-    g.add_argument("--no-translation-bound", action="store_true", help="SCM without the translation upper bound")
+    g.add_argument("--bins", type=_positive_int, default=S, dest="n_bins", help=f"IDP bins l (default {D['n_bins']})")
+    g.add_argument("--sigma-b", type=_float, default=S, help=f"IDP weight width (default {D['sigma_b']})")
+    g.add_argument("--ssm-affinity", choices=("local", "local-sets", "global"), default=S,
+                   help=f"SSM kernel width: ZP local scaling, local scaling outside each pair's own voted set, "
+                        f"or one global width (default {D['ssm_affinity']})")
+    g.add_argument("--scm-sigma", type=_float, default=S, help=f"SCM kernel width (default {D['scm_sigma']})")
+    g.add_argument("--scm-coverage", type=_float, default=S,
+                   help=f"share of a voted set inside a scale for its representative to count (default "
+                        f"{D['scm_coverage']}; paper 0.9)")
+    g.add_argument("--split-quality", type=_float, default=S, dest="symmetry_split_quality",
+                   help=f"rotation quality needed to split a scale into several symmetries (default "
+                        f"{D['symmetry_split_quality']}; 0: always split, as ZP)")
+    g.add_argument("--no-translation-bound", action="store_false", default=S, dest="translation_bound",
+                   help="SCM without the translation upper bound")
     _distance_options(p)
 
 
@@ -89,15 +100,20 @@ def _largest_blob_option(p: argparse.ArgumentParser) -> None:
                    help="images with several foreground blobs: keep the largest")
 
 
+#: the detector parameters the command line sets (flags named after them)
+_FLAG_PARAMETERS = ("eps_d", "p_e", "p_t", "pairs_per_sample", "min_width", "tol", "n_bins", "sigma_b",
+                    "ssm_affinity", "scm_sigma", "scm_coverage", "symmetry_split_quality", "translation_bound")
+
+
 def _run_detection(shape, args, folder: Path) -> int:
     from .detect import detect
     from .outputs import write_result
 
     _check_seed(args.seed)
-    params = dict(eps_d=args.eps_d, p_e=args.p_e, p_t=args.p_t, pairs_per_sample=args.pairs_per_sample,
-                  min_width=args.min_width, tol=args.tol,
-                  n_bins=args.bins, sigma_b=args.sigma_b, ssm_affinity=args.ssm_affinity,
-                  scm_sigma=args.scm_sigma, translation_bound=not args.no_translation_bound)
+    from .detect import DEFAULTS, PAPER
+
+    base = PAPER if args.paper else DEFAULTS
+    params = {name: getattr(args, name, base[name]) for name in _FLAG_PARAMETERS}
     if args.method != "auto" and shape.kind != "mesh":
         raise InputError(f"--method {args.method} applies to meshes; this is a 2D region")
     result = detect(shape, n_samples=args.samples, rng=args.seed, distance_method=args.method,

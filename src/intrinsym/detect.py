@@ -265,6 +265,17 @@ def detect(shape, *, n_samples: int | None = None, rng=None, distance_method: st
     parameters : any of :data:`DEFAULTS` (eps_d, p_e, p_t, min_width [h],
         tol [h], n_bins (l), sigma_b, ssm_affinity, scm_sigma, scm_coverage,
         scm_knn, translation_bound, void_fraction, k_max_scales, ...).
+        ``detect(shape, **PAPER)`` is the paper's literal reading.
+
+    Defaults that differ from the paper, each measured (see the comments at
+    :data:`DEFAULTS` and BENCHMARKS.md): ``tol`` 0.5 h (paper 0);
+    ``p_e``/``p_t`` as pairs per sample (0.025 n per set; 4 n in 2D, 2 n in
+    3D) instead of fractions of N; ``min_width`` 3 h (no guard in the paper);
+    alpha drawn by distance signature or width (paper: uniform), near beta,
+    among unexplained pairs; voted sets reduced to their consistent one-to-one
+    core; ``sigma_b`` 0.5 (0.2); local scaling outside each pair's own set;
+    ``scm_sigma`` 0.1 (0.01); ``scm_coverage`` 0.3 (0.9); one symmetry per
+    scale unless a split reaches rotation quality 0.99 (ZP: always k >= 2).
     """
     from .distances import intrinsic_distances
     from .sampling import sample_shape
