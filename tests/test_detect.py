@@ -177,3 +177,23 @@ def test_paper_flag_and_overrides(tmp_path, capsys):
     code = main(["demo", "--out", str(tmp_path / "e"), "--split-quality", "2"])
     err = capsys.readouterr().err
     assert code == 2 and "symmetry_split_quality" in err and len(err.strip().splitlines()) == 1
+
+
+@functools.lru_cache(maxsize=None)
+def _scene3d_ious(seed):
+    from intrinsym.evaluation import best_match
+
+    res = detect(figures_on_base_mesh(3), n_samples=3000, rng=seed)
+    lab = figure_index(res.samples.positions, voxel=0.6)
+    group = best_match(res, np.flatnonzero(lab > 0))
+    copies = [best_match(res, np.flatnonzero(lab == f), max_scale=res.scales[group[1]].scale)[0] for f in (1, 2, 3)]
+    return group[0], copies
+
+
+def test_3d_copies_together_at_one_scale():
+    assert _scene3d_ious(0)[0] >= 0.5
+
+
+@_GOAL
+def test_3d_each_copy_at_a_smaller_scale():
+    assert min(_scene3d_ious(0)[1]) >= 0.5

@@ -57,10 +57,13 @@ def figures_on_base_mesh(n_figures: int = 3, spacing: float = 24.0, voxel: float
     ys = np.arange(-5.0 - pad, 5.0 + pad + voxel / 2, voxel)
     zs = np.arange(-pad, 24.0 + pad, voxel)
     P = np.stack(np.meshgrid(xs, ys, zs, indexing="ij"), axis=-1)
-    # the slab: flat top at z = 3, arched underside 1.5-3 deep (no translational
-    # self-isometries, as the 2D base)
-    depth = 1.5 + 1.5 * (1.0 - ((P[..., 0] - width / 2) / (width / 2)) ** 2)
-    sdf = np.maximum(_box(P, (0.0, -2.5, -3.0), (width, 2.5, 3.0)), (3.0 - depth) - P[..., 2])
+    # the slab: flat top at z = 3, 3.6 wide, arched underside 1-2 deep (no
+    # translational self-isometries, as the 2D base); about a third of the
+    # area, as the 2D base. (A 5 x 1.5-3 slab held 55% of the area, its flat
+    # top's partial isometries filled two thirds of Phi, and the figures
+    # together were found at IoU 0.27-0.44 against 0.51-0.55 with this one.)
+    depth = 1.0 + 1.0 * (1.0 - ((P[..., 0] - width / 2) / (width / 2)) ** 2)
+    sdf = np.maximum(_box(P, (0.0, -1.8, -3.0), (width, 1.8, 3.0)), (3.0 - depth) - P[..., 2])
     for f in range(n_figures):
         x0 = xs[np.argmin(np.abs(xs - (f + 0.5) * step))]
         # tapered parts, no two alike: a tube of one radius is isometric to
