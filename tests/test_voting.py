@@ -130,3 +130,35 @@ def test_as_partial_map_is_one_to_one_and_keeps_the_best_pairs():
     got = as_partial_map(D, sigma, tuple(mirror[0]), tuple(mirror[1]), eps_d=0.01, tol=0.0, min_agreement=0.9)
     assert len(np.unique(got)) == 2 * len(got)
     assert {tuple(p) for p in got} == {tuple(p) for p in mirror}
+
+
+def test_signature_partners_match_brute_force():
+    from intrinsym.voting.vote import _closest_rows
+
+    rng = np.random.default_rng(7)
+    D = _random_D(80, 3)
+    C = np.cumsum(rng.random((80, 12)), axis=1)
+    partners, ok = _closest_rows(C, D, 0.5, 5)
+    L1 = np.abs(C[:, None] - C[None]).sum(axis=2)
+    L1[D < 0.5] = np.inf
+    for i in range(80):
+        want = np.argsort(L1[i], kind="mergesort")[:5]
+        np.testing.assert_array_equal(partners[i], want)
+        np.testing.assert_array_equal(ok[i], np.isfinite(L1[i, want]))
+
+
+def test_width_stratified_bins_hold_their_widths():
+    from intrinsym.voting.vote import _WidthStratified
+
+    D = _random_D(60, 4)
+    w = _WidthStratified(D, 0.2, bins=8)
+    iu = np.triu_indices(60, 1)
+    widths = D[iu][D[iu] >= 0.2]
+    lo, hi = widths.min(), widths.max()
+    edges = np.linspace(lo, hi, 9)
+    assert w.ends[-1] == len(widths)  # every pair above the guard, once
+    for b in range(8):
+        got = D[w.i[w.starts[b]:w.ends[b]], w.j[w.starts[b]:w.ends[b]]]
+        assert ((got >= edges[b] - 1e-12) & (got <= edges[b + 1] + 1e-12)).all()
+    gen = np.random.default_rng(0)
+    assert all(D[p] >= 0.2 for p in (w(gen) for _ in range(50)))
