@@ -14,16 +14,18 @@ from .results import DetectionResult, Scale, Symmetry
 #: Defaults. The paper's values (Sec. 4-7) where they are marked "paper"; the
 #: others were changed by measurement on the generated scenes (two and three
 #: figures on a base, 500 samples, seeds 0-2; ``python bench/detect_scenes.py``,
-#: figures in BENCHMARKS.md): with every paper value no detected symmetry
-#: matches the figures together or any one figure (IoU <= 0.1); with these
-#: defaults most runs find both, not all (work in progress, see README).
+#: figures in BENCHMARKS.md): with every paper value the best IoU with the
+#: figures together is <= 0.32 and with any one figure <= 0.36; with these
+#: defaults the figures together come out in every run, each figure in about
+#: half (work in progress, see README). Figures marked "box scene" were
+#: measured on the earlier scene of constant-width boxes on a rectangular base.
 DEFAULTS = dict(
     eps_d=0.03,          # paper (Sec. 7)
     # Sampling makes a point's mirror image up to h/2 from the nearest sample, so
     # two distances of a truly symmetric pair of pairs differ by up to ~h; a purely
     # relative tolerance (eps_d * d) is below h for d < 33 h, and the short pairs of a
-    # figure's own symmetry never pass. Measured: a figure's mirror set had 4 own
-    # pairs at tol 0, 73 at tol 0.5 h.
+    # figure's own symmetry never pass. Measured (box scene): a figure's mirror set
+    # had 4 own pairs at tol 0, 73 at tol 0.5 h.
     tol=0.5,             # absolute floor of criterion (1), in sample spacings h (paper: 0)
     # p_e: None = a set is kept when it has more than set_pairs_per_sample * n pairs.
     # A voted set reduced to a map has at most n/2 pairs, so a threshold that is
@@ -82,15 +84,15 @@ DEFAULTS = dict(
     scm_coverage=0.3,
     scm_knn=12,          # translation-bound neighbours (not in the paper)
     # far pairs whose bound enters S_max (0: neighbours only). With 200 and the
-    # paper's scm_sigma = 0.01 the paper's kernel works (group IoU 0.27-0.55,
-    # 3 of 6 runs >= 0.5; copies mean 0.29 vs 0.34): kept as an option.
+    # paper's scm_sigma = 0.01 the paper's kernel works (box scene: group IoU
+    # 0.27-0.55, 3 of 6 runs >= 0.5; copies mean 0.29 vs 0.34): an option.
     scm_smax_samples=0,
     translation_bound=True,  # paper
     void_fraction=0.1,   # paper (Sec. 6)
     k_max_scales=10,
     # 0 = off. Setting aside tiny scale clusters and reclustering the rest (0.05)
     # removed the two-scale collapse but did not raise the mean copy IoU over six
-    # runs (0.32 vs 0.34): kept as an option.
+    # runs (box scene: 0.32 vs 0.34): kept as an option.
     scale_min_share=0.0,
     # A scale's points become several symmetries only when the best split
     # (k >= 2) reaches this rotation quality; otherwise they form one (not in
