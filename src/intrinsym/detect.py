@@ -53,8 +53,8 @@ DEFAULTS = dict(
     beta_radius=(2.0, 6.0),  # beta within 2-6 h of alpha (pair-to-pair distance)
     # A set whose pairs reach the rest of the shape through one bottleneck (a
     # stem) is degenerate: (1) then only asks y, y' to be equidistant from it.
-    # Measured: a voted set of 2,422 pairs held 75 of the 84 mirror pairs of
-    # the three figures. Its consistent core (each pair agreeing with 90% of
+    # Measured (box scene): a voted set of 2,422 pairs held 75 of the 84 mirror
+    # pairs of the three figures. Its consistent core (each pair agreeing with 90% of
     # the others), made one-to-one: 70 pairs, 36 of them mirror pairs of two
     # figures (the earlier greedy-matching-first reduction: 24 pairs, 13 true,
     # one figure).
@@ -71,7 +71,8 @@ DEFAULTS = dict(
     # ZP local scaling (K = 7), as the paper cites, with the K-th neighbour
     # counted outside the pair's own voted set: the pairs of one set share an
     # IDP, plain local scaling cut them off as components of their own and the
-    # clustering stopped at k = 2 on a third of the runs ("local" keeps ZP's).
+    # clustering stopped at k = 2 on a third of the runs (box scene; "local"
+    # keeps ZP's).
     ssm_affinity="local-sets",
     ssm_neighbours=7,
     scm_sigma=0.1,       # paper 0.01: nearly all-zero SCM (NOTES.md); 0.1 measured better

@@ -218,8 +218,8 @@ def as_partial_map(D, sigma: np.ndarray, alpha, beta, *, eps_d: float, tol: floa
     mostly do not; (b) greedy one-to-one matching over the core, best pairs
     first (smallest max(delta(alpha, pi), delta(beta, pi))).
 
-    Measured on two figures' mirror symmetry in the three-figure scene (500
-    samples): the voted set held 75 of the 84 true mirror pairs among 2,422;
+    Measured on the figures' mirror symmetry in the earlier three-figure
+    scene of constant-width boxes (500 samples): the voted set held 75 of the 84 true mirror pairs among 2,422;
     greedy matching followed by a 0.5 agreement filter kept 24 pairs, 13 of
     them true and none from the other two figures.
     """
