@@ -106,12 +106,10 @@ _FLAG_PARAMETERS = ("eps_d", "p_e", "p_t", "pairs_per_sample", "min_width", "tol
 
 
 def _run_detection(shape, args, folder: Path) -> int:
-    from .detect import detect
+    from .detect import DEFAULTS, PAPER, detect
     from .outputs import write_result
 
     _check_seed(args.seed)
-    from .detect import DEFAULTS, PAPER
-
     base = PAPER if args.paper else DEFAULTS
     params = {name: getattr(args, name, base[name]) for name in _FLAG_PARAMETERS}
     if args.method != "auto" and shape.kind != "mesh":

@@ -145,10 +145,8 @@ def _check_parameters(p: dict) -> None:
 def _affinity(dist: np.ndarray, how: str, K: int, groups=None) -> np.ndarray:
     from .clustering import gaussian_affinity, local_scaling_affinity
 
-    if how == "local":
-        return local_scaling_affinity(dist, K=min(K, len(dist) - 1))
-    if how == "local-sets":
-        return local_scaling_affinity(dist, K=min(K, len(dist) - 1), groups=groups)
+    if how in ("local", "local-sets"):
+        return local_scaling_affinity(dist, K=min(K, len(dist) - 1), groups=groups if how == "local-sets" else None)
     off = dist[~np.eye(len(dist), dtype=bool)]
     return gaussian_affinity(dist, float(np.median(off)) if len(off) else 1.0)
 

@@ -13,30 +13,7 @@ turned into affinities by :func:`local_scaling_affinity` or
 
 from __future__ import annotations
 
-from .spectral import (
-    SpectralClustering,
-    alignment_quality,
-    gaussian_affinity,
-    givens_rotation,
-    local_scales,
-    local_scaling_affinity,
-    normalized_affinity,
-    rotate_eigenvectors,
-    rotation_cost,
-    rotation_cost_gradient,
-    self_tuning_spectral_clustering,
-)
+from . import spectral as _spectral
+from .spectral import *  # noqa: F401,F403  (the public names are spectral's __all__)
 
-__all__ = [
-    "SpectralClustering",
-    "alignment_quality",
-    "gaussian_affinity",
-    "givens_rotation",
-    "local_scales",
-    "local_scaling_affinity",
-    "normalized_affinity",
-    "rotate_eigenvectors",
-    "rotation_cost",
-    "rotation_cost_gradient",
-    "self_tuning_spectral_clustering",
-]
+__all__ = list(_spectral.__all__)

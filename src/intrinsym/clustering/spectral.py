@@ -309,11 +309,13 @@ def _local_scales(d: np.ndarray, K: int, groups=None) -> np.ndarray:
     n = d.shape[0]
     kk = min(K, n - 1)
     # each point its own group: the K-th neighbour, the point itself not counted
-    plain = _kth_outside_group(d, np.arange(n), kk)
     if groups is None:
-        return plain
+        return _kth_outside_group(d, np.arange(n), kk)
     others = _kth_outside_group(d, np.asarray(groups, np.int64), kk)
-    return np.where(np.isfinite(others), others, plain)
+    missing = ~np.isfinite(others)
+    if missing.any():  # fewer than K points outside the group: the plain scale
+        others[missing] = _kth_outside_group(d, np.arange(n), kk)[missing]
+    return others
 
 
 @njit(cache=True, parallel=True)

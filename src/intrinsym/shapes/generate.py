@@ -17,6 +17,11 @@ from shapely.geometry import Point
 from .region2d import Region2D
 
 
+def _arch_depth(x, width, thin, thick):
+    """Depth of the bases' arched underside: ``thin`` at both ends, ``thick`` in the middle."""
+    return thin + (thick - thin) * (1.0 - ((x - width / 2) / (width / 2)) ** 2)
+
+
 def _round_cone(P, a, b, ra, rb):
     """Approximate signed distance to a tapered capsule (radius ra at a, rb at b)."""
     a, b = np.asarray(a, float), np.asarray(b, float)
@@ -62,7 +67,7 @@ def figures_on_base_mesh(n_figures: int = 3, spacing: float = 24.0, voxel: float
     # area, as the 2D base. (A 5 x 1.5-3 slab held 55% of the area, its flat
     # top's partial isometries filled two thirds of Phi, and the figures
     # together were found at IoU 0.27-0.44 against 0.51-0.55 with this one.)
-    depth = 1.0 + 1.0 * (1.0 - ((P[..., 0] - width / 2) / (width / 2)) ** 2)
+    depth = _arch_depth(P[..., 0], width, 1.0, 2.0)
     sdf = np.maximum(_box(P, (0.0, -1.8, -3.0), (width, 1.8, 3.0)), (3.0 - depth) - P[..., 2])
     for f in range(n_figures):
         x0 = xs[np.argmin(np.abs(xs - (f + 0.5) * step))]
@@ -117,7 +122,7 @@ def _base(width: float, top: float, thin: float = 1.0, thick: float = 2.5):
     mirror symmetry and no translational partial isometries of its own (a
     rectangle has a continuum of them)."""
     x = np.linspace(0.0, width, 97)
-    depth = thin + (thick - thin) * (1.0 - ((x - width / 2) / (width / 2)) ** 2)
+    depth = _arch_depth(x, width, thin, thick)
     return shapely.Polygon(np.concatenate([np.stack([x, top - depth], 1), [[width, top], [0.0, top]]]))
 
 

@@ -141,16 +141,18 @@ def _greedy_matching(pairs, order, n):
 
 @njit(cache=True, parallel=True)
 def _consistency(D, pairs, eps, tol):
+    # (1) is symmetric in its two pairs (for a symmetric D): one test fills both entries
     m = pairs.shape[0]
     A = np.zeros((m, m), np.bool_)
     for a in prange(m):
         x = pairs[a, 0]
         xp = pairs[a, 1]
-        for b in range(m):
-            if b != a:
-                i = pairs[b, 0]
-                j = pairs[b, 1]
-                A[a, b] = _passes(D[x, i], D[xp, j], D[x, j], D[xp, i], eps, tol)
+        for b in range(a + 1, m):
+            i = pairs[b, 0]
+            j = pairs[b, 1]
+            ok = _passes(D[x, i], D[xp, j], D[x, j], D[xp, i], eps, tol)
+            A[a, b] = ok
+            A[b, a] = ok
     return A
 
 
