@@ -2,13 +2,14 @@
 
 Usage::
 
-    python bench/detect_scenes.py [--seeds 0 1 2] [--mesh]
+    python bench/detect_scenes.py [--seeds 0 1 2] [--mesh] [--base-depth 0.4 0.8] [--parameters paper defaults]
 
 Scenes: 2 and 3 identical mirror-symmetric figures on a base (2D, 500
 samples; with --mesh also the 3D version, 3000 samples). For each run: the
 best IoU (over samples) of a non-void detected symmetry with all figures
 together ("group"), and with each figure at a smaller scale than the group's
-best match ("copies"); stage times.
+best match ("copies"); stage times. The last lines count the runs that meet
+issue 3's criterion (IoU >= 0.5) per scene and parameter set.
 """
 
 from __future__ import annotations
@@ -41,22 +42,35 @@ def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--seeds", type=int, nargs="*", default=[0, 1, 2])
     ap.add_argument("--mesh", action="store_true", help="also the 3D scene (slower)")
+    ap.add_argument("--base-depth", type=float, nargs=2, default=(0.4, 0.8), metavar=("ENDS", "MIDDLE"),
+                    help="2D base depth (default 0.4 0.8, figures_on_base's)")
+    ap.add_argument("--parameters", nargs="*", choices=("paper", "defaults"), default=["paper", "defaults"])
     args = ap.parse_args()
     _log.set_progress(False)
-    print(f"`python bench/detect_scenes.py{' --mesh' if args.mesh else ''}`, {time.strftime('%Y-%m-%d')}\n")
+    print(f"`python {' '.join(sys.argv)}`, {time.strftime('%Y-%m-%d')}\n")
     print("| scene | parameters | seed | scales | group IoU | copy IoUs | voting s | ssm s | scm s | total s |")
     print("|---|---|---:|---:|---:|---|---:|---:|---:|---:|")
-    scenes = [(f"2D, {k} figures", figures_on_base(k), k, None, None) for k in (2, 3)]
+    depth = tuple(args.base_depth)
+    scenes = [(f"2D, {k} figures", figures_on_base(k, base_depth=depth), k, None, None) for k in (2, 3)]
     if args.mesh:
         scenes.append(("3D, 3 figures", figures_on_base_mesh(3), 3, 0.6, 3000))
+    met = {}
     for name, shape, k, voxel, n in scenes:
-        for label, params in (("paper", PAPER), ("defaults", DEFAULTS)):
+        for label in args.parameters:
+            params = PAPER if label == "paper" else DEFAULTS
             for seed in args.seeds:
                 res, g, copies = run(shape, k, seed, params, voxel, n)
+                tally = met.setdefault((name, label), [0, 0, 0])
+                tally[0] += g >= 0.5
+                tally[1] += min(copies) >= 0.5
+                tally[2] += 1
                 t = res.timings
                 print(f"| {name} | {label} | {seed} | {len(res.scales)} | {g:.2f} | "
                       f"{' '.join(f'{c:.2f}' for c in copies)} | {t['voting']:.2f} | {t['ssm']:.2f} | "
                       f"{t['scm']:.2f} | {t['total']:.2f} |", flush=True)
+    print()
+    for (name, label), (g, c, runs) in met.items():
+        print(f"- {name}, {label}: figures together {g}/{runs}, each figure {c}/{runs}")
 
 
 if __name__ == "__main__":

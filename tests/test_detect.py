@@ -81,6 +81,7 @@ def test_bad_parameters_are_one_line_errors(argv, pattern, tmp_path, capsys):
 @pytest.mark.parametrize("kw, pattern", [({"scale_min_share": 1.0}, "scale_min_share"),
                                          ({"map_agreement": 0}, "map_agreement"),
                                          ({"symmetry_split_quality": 1.5}, "symmetry_split_quality"),
+                                         ({"symmetry_split_levels": 0}, "symmetry_split_levels"),
                                          ({"pairs_per_sample": -1.0}, "pairs_per_sample"),
                                          ({"ssm_affinity": "cosine"}, "ssm_affinity"),
                                          ({"alpha_sampling": "greedy"}, "alpha_sampling")])
@@ -132,24 +133,45 @@ def _scene_ious(n_figures, seed):
     return group[0], copies
 
 
-def _runs(failing):
-    return [pytest.param(k, s, marks=_GOAL) if (k, s) in failing else (k, s) for k in (2, 3) for s in (0, 1, 2)]
+_RUNS = [(k, s) for k in (2, 3) for s in (0, 1, 2)]
 
 
 # The issue's criterion, IoU >= 0.5 over samples: a symmetry covering the
-# copies together at one scale, and one per copy at a smaller scale. Marked
-# runs do not meet it yet; a strict xfail turns red the day one does, so the
-# mark must then go.
-@pytest.mark.parametrize("n_figures, seed", _runs(set()))
+# copies together at one scale, and one per copy at a smaller scale. A run
+# marked _GOAL does not meet it yet; a strict xfail turns red the day it
+# does, so the mark must then go.
+@pytest.mark.parametrize("n_figures, seed", _RUNS)
 def test_copies_together_at_one_scale(n_figures, seed):
     group, _ = _scene_ious(n_figures, seed)
     assert group >= 0.5
 
 
-@pytest.mark.parametrize("n_figures, seed", _runs({(2, 0), (3, 0), (3, 1)}))
+@pytest.mark.parametrize("n_figures, seed", _RUNS)
 def test_each_copy_at_a_smaller_scale(n_figures, seed):
     _, copies = _scene_ious(n_figures, seed)
     assert min(copies) >= 0.5, copies
+
+
+def test_nested_splits_part_what_one_split_joins():
+    """Blocks A and B joined by a short strong chain, C apart: ZP's best split
+    is C against the rest (Q = 1); only a second level parts A from B."""
+    from intrinsym.detect import _cluster_nested
+
+    rng = np.random.default_rng(0)
+    n, chain = 30, [0, 90, 91, 30]  # A = 0..29, B = 30..59, C = 60..89, chain points 90, 91
+    A = np.zeros((92, 92))
+    for b in range(3):
+        A[b * n:(b + 1) * n, b * n:(b + 1) * n] = 0.9 + 0.1 * rng.random((n, n))
+    for a, b in zip(chain[:-1], chain[1:]):
+        A[a, b] = 0.5
+    A = (A + A.T) / 2
+    np.fill_diagonal(A, 0.0)
+    blocks = [slice(0, 30), slice(30, 60), slice(60, 90)]
+    one = _cluster_nested(A.copy(), 10, np.random.default_rng(0), 0.99, 1)
+    assert one[0] == one[30] != one[60]
+    nested = _cluster_nested(A.copy(), 10, np.random.default_rng(0), 0.99, 3)
+    assert all(len(np.unique(nested[b])) == 1 for b in blocks)
+    assert len({nested[0], nested[30], nested[60]}) == 3
 
 
 @pytest.mark.parametrize("seed", [0, 1, 2])
@@ -170,10 +192,11 @@ def test_paper_flag_and_overrides(tmp_path, capsys):
     assert got["scm_coverage"] == PAPER["scm_coverage"] != DEFAULTS["scm_coverage"]
     assert got["ssm_affinity"] == "local" and got["translation_bound"] is True
     assert main(["demo", "--out", str(tmp_path / "d"), "-n", "200", "-q", "--ssm-affinity", "global",
-                 "--no-translation-bound", "--split-quality", "0"]) == 0
+                 "--no-translation-bound", "--split-quality", "0", "--split-levels", "1"]) == 0
     got = json.loads((tmp_path / "d" / "result.json").read_text())["parameters"]
     assert got["ssm_affinity"] == "global" and got["translation_bound"] is False
     assert got["symmetry_split_quality"] == 0 and got["scm_coverage"] == DEFAULTS["scm_coverage"]
+    assert got["symmetry_split_levels"] == 1
     code = main(["demo", "--out", str(tmp_path / "e"), "--split-quality", "2"])
     err = capsys.readouterr().err
     assert code == 2 and "symmetry_split_quality" in err and len(err.strip().splitlines()) == 1

@@ -82,6 +82,9 @@ def _detection_options(p: argparse.ArgumentParser) -> None:
     g.add_argument("--split-quality", type=_float, default=S, dest="symmetry_split_quality",
                    help=f"rotation quality needed to split a scale into several symmetries (default "
                         f"{D['symmetry_split_quality']}; 0: always split, as ZP)")
+    g.add_argument("--split-levels", type=_positive_int, default=S, dest="symmetry_split_levels",
+                   help=f"levels of that split: each symmetry found is tried again on its own "
+                        f"(default {D['symmetry_split_levels']}; 1: one split, as ZP)")
     g.add_argument("--no-translation-bound", action="store_false", default=S, dest="translation_bound",
                    help="SCM without the translation upper bound")
     _distance_options(p)
@@ -102,7 +105,8 @@ def _largest_blob_option(p: argparse.ArgumentParser) -> None:
 
 #: the detector parameters the command line sets (flags named after them)
 _FLAG_PARAMETERS = ("eps_d", "p_e", "p_t", "pairs_per_sample", "min_width", "tol", "n_bins", "sigma_b",
-                    "ssm_affinity", "scm_sigma", "scm_coverage", "symmetry_split_quality", "translation_bound")
+                    "ssm_affinity", "scm_sigma", "scm_coverage", "symmetry_split_quality", "symmetry_split_levels",
+                    "translation_bound")
 
 
 def _run_detection(shape, args, folder: Path) -> int:

@@ -102,6 +102,15 @@ DEFAULTS = dict(
     # Measured best qualities: 0.96-0.97 for the scene's one-domain scales,
     # 1.0 for its disconnected per-figure scale; 0.96-1.0 on MPEG-7 shapes.
     symmetry_split_quality=0.99,
+    # Each symmetry found is split again (up to this many levels in all) when
+    # its own best split reaches symmetry_split_quality: two figures joined
+    # by a strip of base have a poor split among all of a scale's points
+    # (Q 0.997 with k = 3 loses to Q 1.0 with k = 2, where the third figure
+    # is a component of its own), and a clean one on their own. Each figure
+    # at a smaller scale, 14 generated-scene runs: 14 (levels 2 or 3) against
+    # 12 (1 level, ZP as such), figures together 14/14 either way; seeds
+    # 7-13: 11/14 either way (BENCHMARKS.md).
+    symmetry_split_levels=3,
     k_max_symmetries=10,
     max_rounds=20000,
 )
@@ -109,7 +118,7 @@ DEFAULTS = dict(
 #: The paper's literal reading, for comparison: ``detect(shape, **PAPER)``.
 PAPER = dict(DEFAULTS, tol=0.0, p_e=0.00003, p_t=0.001, alpha_sampling="uniform", fresh_alpha=False,
              beta_radius=None, as_map=False, sigma_b=0.2, ssm_affinity="local", scm_sigma=0.01, scm_coverage=0.9,
-             symmetry_split_quality=0.0)
+             symmetry_split_quality=0.0, symmetry_split_levels=1)
 
 
 def _check_parameters(p: dict) -> None:
@@ -135,7 +144,8 @@ def _check_parameters(p: dict) -> None:
         raise InputError(f"scm_smax_samples must be a non-negative integer, got {p['scm_smax_samples']!r}")
     if not (0 <= p["symmetry_split_quality"] <= 1):
         raise InputError(f"symmetry_split_quality must be in [0, 1], got {p['symmetry_split_quality']!r}")
-    for name in ("n_bins", "ssm_neighbours", "scm_knn", "k_max_scales", "k_max_symmetries", "max_rounds"):
+    for name in ("n_bins", "ssm_neighbours", "scm_knn", "k_max_scales", "k_max_symmetries", "max_rounds",
+                 "symmetry_split_levels"):
         if int(p[name]) != p[name] or p[name] < 1:
             raise InputError(f"{name} must be a positive integer, got {p[name]!r}")
     if p["ssm_affinity"] not in ("local", "local-sets", "global"):
@@ -170,6 +180,22 @@ def _cluster(affinity: np.ndarray, k_max: int, gen, split_quality: float | None 
     if split_quality is not None and max(res.qualities.values()) < split_quality:
         return np.zeros(m, np.int64)
     return res.labels
+
+
+def _cluster_nested(affinity: np.ndarray, k_max: int, gen, split_quality: float, levels: int) -> np.ndarray:
+    """:func:`_cluster`, then each cluster again on its own, ``levels`` deep in all (recursive bipartition in the spirit of Shi & Malik 2000)."""
+    # the top call may let _cluster overwrite the affinity only when no sub-block is read afterwards
+    labels = _cluster(affinity if levels <= 1 else affinity.copy(), k_max, gen, split_quality)
+    if levels <= 1 or labels.max() == 0:
+        return labels
+    out = np.zeros_like(labels)
+    offset = 0
+    for c in range(int(labels.max()) + 1):
+        idx = np.flatnonzero(labels == c)
+        sub = _cluster_nested(affinity[np.ix_(idx, idx)], k_max, gen, split_quality, levels - 1)
+        out[idx] = sub + offset
+        offset += int(sub.max()) + 1
+    return out
 
 
 def _cluster_peeling(affinity: np.ndarray, k_max: int, gen, min_share: float, rounds: int = 6) -> np.ndarray:
@@ -233,7 +259,8 @@ def scales_and_symmetries(D, positions, voting, p, gen, timings):
                                       coverage=p["scm_coverage"], knn=p["scm_knn"],
                                       translation_bound=p["translation_bound"],
                                       s_max_samples=p["scm_smax_samples"], rng=gen)
-        labels = _cluster(scm.affinity, p["k_max_symmetries"], gen, p["symmetry_split_quality"])
+        labels = _cluster_nested(scm.affinity, p["k_max_symmetries"], gen, p["symmetry_split_quality"],
+                                 p["symmetry_split_levels"])
         pairs = voting.pairs[members]
         local = np.full(len(D), -1, np.int64)
         local[scm.points] = np.arange(len(scm.points))
@@ -276,7 +303,8 @@ def detect(shape, *, n_samples: int | None = None, rng=None, distance_method: st
     among unexplained pairs; voted sets reduced to their consistent one-to-one
     core; ``sigma_b`` 0.5 (0.2); local scaling outside each pair's own set;
     ``scm_sigma`` 0.1 (0.01); ``scm_coverage`` 0.3 (0.9); one symmetry per
-    scale unless a split reaches rotation quality 0.99 (ZP: always k >= 2).
+    scale unless a split reaches rotation quality 0.99 (ZP: always k >= 2),
+    and each symmetry split again on its own, up to 3 levels (ZP: one).
     """
     from .distances import intrinsic_distances
     from .sampling import sample_shape

@@ -116,7 +116,7 @@ def _figure(x0: float, base_top: float):
     return shapely.union_all(parts)
 
 
-def _base(width: float, top: float, thin: float = 1.0, thick: float = 2.5):
+def _base(width: float, top: float, thin: float, thick: float):
     """The common base: a flat top (all figures stand on it the same way), an
     arched underside, thickest in the middle, so that the base has only its
     mirror symmetry and no translational partial isometries of its own (a
@@ -126,24 +126,35 @@ def _base(width: float, top: float, thin: float = 1.0, thick: float = 2.5):
     return shapely.Polygon(np.concatenate([np.stack([x, top - depth], 1), [[width, top], [0.0, top]]]))
 
 
-def figures_on_base(n_figures: int = 3, spacing: float = 24.0) -> Region2D:
+def figures_on_base(n_figures: int = 3, spacing: float = 24.0, base_depth: tuple = (0.4, 0.8)) -> Region2D:
     """A base with ``n_figures`` identical figures standing on it.
 
     Returns a :class:`Region2D` in arbitrary units (the base is
-    ``n_figures * spacing`` long, its top at y = 4 and 1-2.5 deep; each figure
-    is about 21 tall). The region has a mirror symmetry about the middle of
-    the base, each figure has its own, and all figures are copies of one
-    another (translations along the flat top).
+    ``n_figures * spacing`` long, its top at y = 4, ``base_depth`` deep at
+    its ends and in its middle; each figure is about 21 tall). The region
+    has a mirror symmetry about the middle of the base, each figure has its
+    own, and all figures are copies of one another (translations along the
+    flat top).
+
+    The base is thin, a fifth of the leg's width: a base about as deep as
+    the leg is wide (1-2.5) makes the foot of every leg a junction of three
+    like strips, whose genuine partial isometries fold the leg onto the
+    base on either side; with the base's own mirror pairs around each stem,
+    they join neighbouring figures. Measured (500 samples, seeds 0-6, two
+    and three figures): each figure found at a smaller scale in 8 of 14 runs
+    on a 1-2.5 base, 14 of 14 on this one (BENCHMARKS.md).
     """
     if n_figures < 1:
         raise ValueError(f"need at least one figure, got {n_figures}")
     width = n_figures * spacing
     xs = spacing * (np.arange(n_figures) + 0.5)
-    region = shapely.union_all([_base(width, 4.0)] + [_figure(float(x), 4.0) for x in xs])
+    thin, thick = base_depth
+    region = shapely.union_all([_base(width, 4.0, thin, thick)] + [_figure(float(x), 4.0) for x in xs])
     region = shapely.simplify(region, 1e-9)
     outer = np.asarray(region.exterior.coords)[:-1]
     holes = [np.asarray(r.coords)[:-1] for r in region.interiors]
-    return Region2D.from_polygon(outer, holes, source=f"figures_on_base(n_figures={n_figures})")
+    return Region2D.from_polygon(outer, holes,
+                                 source=f"figures_on_base(n_figures={n_figures}, base_depth=({thin}, {thick}))")
 
 
 def figure_index(points: np.ndarray, n_figures: int = 3, spacing: float = 24.0, voxel: float | None = None) -> np.ndarray:
