@@ -92,7 +92,7 @@ def test_bad_api_parameters(scene, kw, pattern):
 
 def test_options_under_measurement_run(scene):
     # the alternatives kept as options must keep working
-    for kw in ({"alpha_sampling": "signature"}, {"scale_min_share": 0.05}, {"as_map": False},
+    for kw in ({"alpha_sampling": "sweep"}, {"scale_min_share": 0.05}, {"as_map": False},
                {"translation_bound": False}, {"scm_smax_samples": 50, "scm_sigma": 0.01}):
         res = detect(scene, n_samples=200, rng=1, cache=False, **kw)
         assert res.scales

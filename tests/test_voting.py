@@ -162,3 +162,41 @@ def test_width_stratified_bins_hold_their_widths():
         assert ((got >= edges[b] - 1e-12) & (got <= edges[b + 1] + 1e-12)).all()
     gen = np.random.default_rng(0)
     assert all(D[p] >= 0.2 for p in (w(gen) for _ in range(50)))
+
+
+def test_row_histograms_against_numpy():
+    from intrinsym.voting.vote import _row_histograms
+
+    D = _random_D(40, 5)
+    L = D.max()
+    for rho in (L, 0.4 * L):
+        got = _row_histograms(D, rho, 8)
+        for i in range(40):
+            row = D[i][D[i] <= rho] if rho < L else D[i]
+            h, _ = np.histogram(np.minimum(row, np.nextafter(rho, 0)), bins=8, range=(0, rho))
+            np.testing.assert_allclose(got[i], np.cumsum(h) / 40, atol=1e-12)
+
+
+def test_sweep_visits_in_farthest_point_order_and_skips_known_images():
+    from intrinsym.voting.vote import _Sweep
+
+    D = _random_D(50, 6)
+    images = {}
+    sw = _Sweep(D, 0.1, np.random.default_rng(0), images, spread=0.3, per_point=3, random_share=0.0)
+    order = sw.order
+    assert sorted(order) == list(range(50))
+    for k in range(2, 50):  # each next point is the farthest from those before
+        d = D[np.ix_(order[:k], range(50))].min(axis=0)
+        assert d[order[k]] == pytest.approx(d.max())
+    x = order[0]
+    twins = sw.twins_of(x)
+    assert twins and len(twins) <= 3
+    assert all(D[a, b] >= 0.3 for a in twins for b in twins if a != b)  # distinct twins
+    images[x] = {twins[0]}  # a kept set now maps x to its first twin
+    assert all(D[y, twins[0]] >= 0.3 for y in sw.twins_of(x))
+    gen = np.random.default_rng(1)
+    first = sw(gen)
+    assert x in first  # the sweep starts at the first point of the order
+    everything = {i: set(range(50)) for i in range(50)}  # every twin explained: width-stratified draws
+    sw2 = _Sweep(D, 0.1, np.random.default_rng(0), everything, spread=10.0, random_share=0.0)
+    assert D[sw2(gen)] >= 0.1

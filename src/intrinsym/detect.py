@@ -47,7 +47,11 @@ DEFAULTS = dict(
     # the points with the closest distance histogram, the rest width-stratified)
     # covered 0.43-0.61 of each figure with its own mirror pairs against
     # 0.00-0.54 for width-stratified draws alone (6 runs), and 2-3x more of the
-    # pairs between figures.
+    # pairs between figures. "sweep" (an option: points in farthest-point order,
+    # each one's distinct twins over [0, L] and [0, L/4]) put every 3D figure's
+    # own symmetry pairs into Phi in three of three runs at 4 pairs per sample
+    # (the outer figures' mirror pairs: 0-58 of about 300 with "signature"),
+    # but lost in 2D (each figure 19/28 scene runs against 25/28).
     alpha_sampling="signature",
     fresh_alpha=True,    # alpha among pairs not yet in Phi
     beta_radius=(2.0, 6.0),  # beta within 2-6 h of alpha (pair-to-pair distance)
@@ -333,7 +337,8 @@ def detect(shape, *, n_samples: int | None = None, rng=None, distance_method: st
                   tol=p["tol"] * h, max_rounds=p["max_rounds"], alpha_sampling=p["alpha_sampling"],
                   fresh_alpha=p["fresh_alpha"],
                   beta_radius=None if p["beta_radius"] is None else (p["beta_radius"][0] * h, p["beta_radius"][1] * h),
-                  as_map=p["as_map"], map_agreement=p["map_agreement"], rng=gen)
+                  as_map=p["as_map"], map_agreement=p["map_agreement"],
+                  sweep=dict(spread=2.0 * h) if p["alpha_sampling"] == "sweep" else None, rng=gen)
     timings["voting"] = time.perf_counter() - t
     if len(voting.pairs) < 3:
         raise InputError(f"voting found {len(voting.pairs)} symmetric pairs; nothing to cluster "

@@ -137,6 +137,82 @@ def _closest_rows(C, D, min_width, k):
     return partners, ok
 
 
+def _row_histograms(D, rho, bins):
+    """Cumulative histogram of every row of D over [0, rho], normalised by n (one pass, no row loop).
+
+    Distances beyond rho are left out; with rho >= max(D) the largest fall in the last bin.
+    """
+    n = len(D)
+    b = (D * (bins / rho)).astype(np.int64)
+    if rho >= D.max():
+        np.minimum(b, bins - 1, out=b)
+    else:
+        np.minimum(b, bins, out=b)  # bin "bins" collects what lies beyond rho, and is dropped
+    H = np.bincount((np.arange(n)[:, None] * (bins + 1) + b).ravel(), minlength=n * (bins + 1))
+    return np.cumsum(H.reshape(n, bins + 1)[:, :bins] / n, axis=1)
+
+
+class _Sweep:
+    """Visit the points in farthest-point order and try each one's distinct distance-histogram twins.
+
+    An option under measurement (``alpha_sampling="sweep"``), for shapes
+    where random proposals leave whole symmetries unvoted. Twins come from
+    histograms over [0, rho * L_X] for each rho in ``radii``: the whole range
+    finds images under the shape's global symmetries, a shorter one images
+    under a part's own (an outer figure's mirror image sees its surroundings
+    alike, not the far rest of the scene). A twin within ``spread`` of one
+    already listed for the point, or of an image that a kept set gives it
+    (``images``, filled by :func:`vote`), is skipped: the same symmetry again.
+    ``random_share`` of the draws stay width-stratified.
+    """
+
+    def __init__(self, D, min_width, gen, images, radii=(1.0, 0.25), candidates=10, bins=32, spread=0.0,
+                 per_point=4, random_share=0.2):
+        L = D.max()
+        n = len(D)
+        lists = []
+        for frac in radii:
+            pa, ok = _closest_rows(_row_histograms(D, frac * L, bins), D, float(min_width), min(candidates, n - 1))
+            lists.append(np.where(ok, pa, -1))
+        # interleaved: the best twin at every radius, then the second best, ...
+        self.twins = np.stack(lists, axis=2).reshape(n, -1)
+        order = [int(gen.integers(n))]
+        d = D[order[0]].copy()
+        for _ in range(n - 1):
+            order.append(int(np.argmax(d)))
+            np.minimum(d, D[order[-1]], out=d)
+        self.order, self.pos, self.pending = order, 0, []
+        self.D, self.images, self.spread = D, images, spread
+        self.per_point, self.random_share = per_point, random_share
+        self.fallback = _WidthStratified(D, min_width)
+
+    def twins_of(self, x):
+        """Up to ``per_point`` twins of x, none within ``spread`` of another or of a known image of x."""
+        out = []
+        taken = list(self.images.get(x, ()))
+        for y in self.twins[x]:
+            if y < 0 or y == x or any(self.D[y, z] < self.spread for z in out + taken):
+                continue
+            out.append(int(y))
+            if len(out) == self.per_point:
+                break
+        return out
+
+    def __call__(self, gen):
+        if gen.random() < self.random_share:
+            return self.fallback(gen)
+        for _ in range(len(self.order)):
+            if self.pending:
+                break
+            x = self.order[self.pos]
+            self.pos = (self.pos + 1) % len(self.order)
+            self.pending = [(x, y) for y in self.twins_of(x)]
+        if not self.pending:  # every point's twins are explained
+            return self.fallback(gen)
+        x, y = self.pending.pop(0)
+        return (min(x, y), max(x, y))
+
+
 class _SignatureProposal:
     """Propose alpha = {x, x'} with x' among the points whose distance histogram is closest to x's.
 
@@ -149,14 +225,9 @@ class _SignatureProposal:
     """
 
     def __init__(self, D, min_width, candidates=10, bins=32):
-        L = D.max()
-        n = len(D)
         # histogram of every row over [0, L] at once (np.histogram row by row: seconds at n = 3,000)
-        b = np.minimum((D * (bins / L)).astype(np.int64), bins - 1)
-        H = np.bincount((np.arange(n)[:, None] * bins + b).ravel(), minlength=n * bins).reshape(n, bins)
-        H = H / n
-        k = min(candidates, n - 1)
-        self.partners, self.ok = _closest_rows(np.cumsum(H, axis=1), D, float(min_width), k)
+        k = min(candidates, len(D) - 1)
+        self.partners, self.ok = _closest_rows(_row_histograms(D, D.max(), bins), D, float(min_width), k)
         self.fallback = _WidthStratified(D, min_width)
 
     def __call__(self, gen):
@@ -173,7 +244,7 @@ class _SignatureProposal:
 def vote(D: np.ndarray, *, eps_d: float = 0.03, p_e: float = 0.00003, p_t: float = 0.001,
          min_width: float = 0.0, tol: float = 0.0, scheme: str = "two-pair", max_rounds: int = 20000,
          alpha_sampling: str = "uniform", fresh_alpha: bool = False, beta_radius=None,
-         as_map: bool = False, map_agreement: float = 0.9, rng=None) -> Voting:
+         as_map: bool = False, map_agreement: float = 0.9, sweep=None, rng=None) -> Voting:
     """Symmetric point pairs of a distance matrix by randomised voting (Sec. 4).
 
     Parameters
@@ -188,7 +259,8 @@ def vote(D: np.ndarray, *, eps_d: float = 0.03, p_e: float = 0.00003, p_t: float
     max_rounds : stop after this many rounds even if Phi is smaller than ``p_t * N``.
     alpha_sampling : ``"uniform"`` (the paper: a random pair) or
         ``"width-stratified"`` (a random width bin, then a random pair in it) or
-        ``"signature"`` (see :class:`_SignatureProposal`).
+        ``"signature"`` (see :class:`_SignatureProposal`) or ``"sweep"``
+        (see :class:`_Sweep`; its keywords in ``sweep``).
     fresh_alpha : draw alpha only among pairs not yet in Phi (the paper draws any pair).
     beta_radius : (lo, hi) in distance units: draw beta among the candidates
         whose pair-to-pair distance to alpha lies in [lo, hi] (the paper: any
@@ -197,12 +269,13 @@ def vote(D: np.ndarray, *, eps_d: float = 0.03, p_e: float = 0.00003, p_t: float
         (:func:`~.criterion.as_partial_map`) before the p_e test.
     map_agreement : with ``as_map``, the share of the set's other pairs each kept pair
         must satisfy (1) with.
+    sweep : keywords of :class:`_Sweep` (``spread`` in distance units), for ``alpha_sampling="sweep"``.
     rng : Generator, seed or None.
     """
     if scheme not in ("two-pair", "one-pair"):
         raise InputError(f"scheme must be 'two-pair' or 'one-pair', got {scheme!r}")
-    if alpha_sampling not in ("uniform", "width-stratified", "signature"):
-        raise InputError("alpha_sampling must be 'uniform', 'width-stratified' or 'signature', "
+    if alpha_sampling not in ("uniform", "width-stratified", "signature", "sweep"):
+        raise InputError("alpha_sampling must be 'uniform', 'width-stratified', 'signature' or 'sweep', "
                          f"got {alpha_sampling!r}")
     D = np.ascontiguousarray(D, dtype=np.float64)
     gen = as_generator(rng)
@@ -215,10 +288,13 @@ def vote(D: np.ndarray, *, eps_d: float = 0.03, p_e: float = 0.00003, p_t: float
     in_phi = np.zeros(0, np.int64)
     phi_size = 0
     rounds = 0
+    images: dict = {}  # sample -> its partners in the kept sets (the sweep's "known images")
     if alpha_sampling == "width-stratified":
         draw = _WidthStratified(D, min_width)
     elif alpha_sampling == "signature":
         draw = _SignatureProposal(D, min_width)
+    elif alpha_sampling == "sweep":
+        draw = _Sweep(D, min_width, gen, images, **(sweep or {}))
     else:
         draw = lambda g: _draw_pair(D, g, min_width)  # noqa: E731
     with progress(target, "voting", unit="pair") as bar:
@@ -268,13 +344,17 @@ def vote(D: np.ndarray, *, eps_d: float = 0.03, p_e: float = 0.00003, p_t: float
             reps.append((alpha, beta))
             codes = sigma[:, 0] * n + sigma[:, 1]
             in_phi = np.union1d(in_phi, codes)
+            if alpha_sampling == "sweep":
+                for i, j in sigma.tolist():
+                    images.setdefault(i, set()).add(j)
+                    images.setdefault(j, set()).add(i)
             bar.update(min(len(in_phi), target) - min(phi_size, target))
             phi_size = len(in_phi)
     logger.info("voting: %d rounds, %d sets kept, |Phi| = %d (target %d)", rounds, len(sets), phi_size, target)
     return _assemble(sets, reps, in_phi, n, rounds,
                      dict(eps_d=eps_d, p_e=p_e, p_t=p_t, min_width=min_width, tol=tol, scheme=scheme,
                           max_rounds=max_rounds, alpha_sampling=alpha_sampling, fresh_alpha=fresh_alpha,
-                          beta_radius=beta_radius, as_map=as_map, map_agreement=map_agreement))
+                          beta_radius=beta_radius, as_map=as_map, map_agreement=map_agreement, sweep=sweep))
 
 
 def _assemble(sets, reps, codes, n, rounds, parameters) -> Voting:
