@@ -3,6 +3,7 @@
 Usage::
 
     python bench/detect_scenes.py [--seeds 0 1 2] [--mesh] [--base-depth 0.4 0.8] [--parameters paper defaults]
+                                  [--mesh-section 1.6] [--mesh-base bar] [--set alpha_sampling=sweep ...]
 
 Scenes: 2 and 3 identical mirror-symmetric figures on a base (2D, 500
 samples; with --mesh also the 3D version, 3000 samples). For each run: the
@@ -15,6 +16,7 @@ issue 3's criterion (IoU >= 0.5) per scene and parameter set.
 from __future__ import annotations
 
 import argparse
+import json
 import sys
 import time
 from pathlib import Path
@@ -45,7 +47,19 @@ def main() -> None:
     ap.add_argument("--base-depth", type=float, nargs=2, default=(0.4, 0.8), metavar=("ENDS", "MIDDLE"),
                     help="2D base depth (default 0.4 0.8, figures_on_base's)")
     ap.add_argument("--parameters", nargs="*", choices=("paper", "defaults"), default=["paper", "defaults"])
+    ap.add_argument("--mesh-section", type=float, default=1.0, help="figures_on_base_mesh(section=...)")
+    ap.add_argument("--mesh-base", choices=("slab", "bar"), default="slab", help="figures_on_base_mesh(base=...)")
+    ap.add_argument("--set", nargs="*", default=[], metavar="NAME=VALUE",
+                    help="override defaults, e.g. alpha_sampling=sweep pairs_per_sample=3 (values read as JSON "
+                         "where they parse)")
     args = ap.parse_args()
+    overrides = {}
+    for item in args.set:
+        name, _, value = item.partition("=")
+        try:
+            overrides[name] = json.loads(value)
+        except ValueError:
+            overrides[name] = value
     _log.set_progress(False)
     print(f"`python {' '.join(sys.argv)}`, {time.strftime('%Y-%m-%d')}\n")
     print("| scene | parameters | seed | scales | group IoU | copy IoUs | voting s | ssm s | scm s | total s |")
@@ -53,11 +67,12 @@ def main() -> None:
     depth = tuple(args.base_depth)
     scenes = [(f"2D, {k} figures", figures_on_base(k, base_depth=depth), k, None, None) for k in (2, 3)]
     if args.mesh:
-        scenes.append(("3D, 3 figures", figures_on_base_mesh(3), 3, 0.6, 3000))
+        mesh = figures_on_base_mesh(3, section=args.mesh_section, base=args.mesh_base)
+        scenes.append(("3D, 3 figures", mesh, 3, 0.6, 3000))
     met = {}
     for name, shape, k, voxel, n in scenes:
         for label in args.parameters:
-            params = PAPER if label == "paper" else DEFAULTS
+            params = PAPER if label == "paper" else {**DEFAULTS, **overrides}
             for seed in args.seeds:
                 res, g, copies = run(shape, k, seed, params, voxel, n)
                 tally = met.setdefault((name, label), [0, 0, 0])

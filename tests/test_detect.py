@@ -116,6 +116,27 @@ def test_generated_scenes_ground_truth():
     lab3 = figure_index(m.vertices, voxel=0.6)
     c3 = np.bincount(lab3, minlength=4)
     assert c3[1] == c3[2] == c3[3]  # identical copies, placed at whole-voxel offsets
+    flat = figures_on_base_mesh(3, section=1.6, base="bar")
+    t = flat.topology()
+    assert t.n_components == 1 and t.is_closed and t.is_manifold
+    labf = figure_index(flat.vertices, voxel=0.6)
+    cf = np.bincount(labf, minlength=4)
+    assert cf[1] == cf[2] == cf[3]
+    # flattened front to back: a figure's depth (y) shrinks by the factor, its width (x) does not
+    fig, fig_flat = m.vertices[lab3 == 2], flat.vertices[labf == 2]
+    assert np.ptp(fig_flat[:, 1]) == pytest.approx(np.ptp(fig[:, 1]) / 1.6, rel=0.1)
+    assert np.ptp(fig_flat[:, 0]) == pytest.approx(np.ptp(fig[:, 0]), rel=0.05)
+    # away from the legs, the bar is much narrower than the slab
+    def base_between_figures(mesh, lab):
+        v = mesh.vertices[lab == 0]
+        return v[np.abs((v[:, 0] % 24.0) - 12.0) > 4.0]
+    assert np.ptp(base_between_figures(flat, labf)[:, 1]) < 0.5 * np.ptp(base_between_figures(m, lab3)[:, 1])
+
+
+@pytest.mark.parametrize("kw, pattern", [({"base": "disc"}, "base must be"), ({"section": 0.5}, "section must be")])
+def test_generated_mesh_options_checked(kw, pattern):
+    with pytest.raises(ValueError, match=pattern):
+        figures_on_base_mesh(3, **kw)
 
 
 _GOAL = pytest.mark.xfail(strict=True, reason="issue 3 goal not met yet on this run (BENCHMARKS.md, Detection)")

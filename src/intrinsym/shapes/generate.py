@@ -37,7 +37,8 @@ def _box(P, lo, hi):
     return np.linalg.norm(np.maximum(q, 0.0), axis=-1) + np.minimum(q.max(axis=-1), 0.0)
 
 
-def figures_on_base_mesh(n_figures: int = 3, spacing: float = 24.0, voxel: float = 0.6):
+def figures_on_base_mesh(n_figures: int = 3, spacing: float = 24.0, voxel: float = 0.6, *,
+                         section: float = 1.0, base: str = "slab"):
     """A 3D version of :func:`figures_on_base`: figures of tapered tubes on a slab.
 
     The surface is the zero level set of a signed distance (union of an
@@ -47,7 +48,18 @@ def figures_on_base_mesh(n_figures: int = 3, spacing: float = 24.0, voxel: float
     placed at whole-voxel offsets, so the copies are identical meshes up to
     translation, and each figure is mirror-symmetric about its own plane
     x = x0. Returns a :class:`~intrinsym.shapes.Mesh` (closed, genus 0).
+
+    Two options under measurement (BENCHMARKS.md, Detection): ``section`` > 1
+    flattens the figures front to back by that factor, so that no part is a
+    surface of revolution (a round tube has a partial isometry for every
+    rotation about its axis); ``base="bar"`` replaces the slab, whose flat
+    faces have a partial isometry for every translation of a patch, by a bar
+    of arched thickness (0.5-0.8 radius) and flattened section.
     """
+    if base not in ("slab", "bar"):
+        raise ValueError(f"base must be 'slab' or 'bar', got {base!r}")
+    if not section >= 1.0:
+        raise ValueError(f"section must be >= 1, got {section!r}")
     from skimage.measure import marching_cubes
 
     from .mesh import Mesh
@@ -67,8 +79,14 @@ def figures_on_base_mesh(n_figures: int = 3, spacing: float = 24.0, voxel: float
     # area, as the 2D base. (A 5 x 1.5-3 slab held 55% of the area, its flat
     # top's partial isometries filled two thirds of Phi, and the figures
     # together were found at IoU 0.27-0.44 against 0.51-0.55 with this one.)
-    depth = _arch_depth(P[..., 0], width, 1.0, 2.0)
-    sdf = np.maximum(_box(P, (0.0, -1.8, -3.0), (width, 1.8, 3.0)), (3.0 - depth) - P[..., 2])
+    if base == "slab":
+        depth = _arch_depth(P[..., 0], width, 1.0, 2.0)
+        sdf = np.maximum(_box(P, (0.0, -1.8, -3.0), (width, 1.8, 3.0)), (3.0 - depth) - P[..., 2])
+    else:
+        r = _arch_depth(P[..., 0], width, 1.0, 1.6) / 2
+        along = np.maximum(-P[..., 0], P[..., 0] - width)
+        sdf = np.maximum(np.hypot(section * P[..., 1], P[..., 2] - (3.0 - r)) - r, along)
+    P = P * np.array([1.0, section, 1.0])  # the figures' distances, flattened front to back
     for f in range(n_figures):
         x0 = xs[np.argmin(np.abs(xs - (f + 0.5) * step))]
         # tapered parts, no two alike: a tube of one radius is isometric to
@@ -86,8 +104,9 @@ def figures_on_base_mesh(n_figures: int = 3, spacing: float = 24.0, voxel: float
     # marching cubes would emit zero-area triangles
     verts, faces, _, _ = marching_cubes(sdf, level=1e-3 * voxel, spacing=(voxel, voxel, voxel))
     verts = verts + np.array([xs[0], ys[0], zs[0]])
+    options = "" if (section == 1.0 and base == "slab") else f", section={section}, base={base!r}"
     return Mesh.from_arrays(verts, faces.astype(np.int64),
-                            source=f"figures_on_base_mesh(n_figures={n_figures})")
+                            source=f"figures_on_base_mesh(n_figures={n_figures}{options})")
 
 
 def _limb(p, q, rp, rq):
