@@ -82,6 +82,7 @@ def test_bad_parameters_are_one_line_errors(argv, pattern, tmp_path, capsys):
                                          ({"map_agreement": 0}, "map_agreement"),
                                          ({"symmetry_split_quality": 1.5}, "symmetry_split_quality"),
                                          ({"symmetry_split_levels": 0}, "symmetry_split_levels"),
+                                         ({"ssm_max_pairs": -5}, "ssm_max_pairs"),
                                          ({"pairs_per_sample": -1.0}, "pairs_per_sample"),
                                          ({"ssm_affinity": "cosine"}, "ssm_affinity"),
                                          ({"alpha_sampling": "greedy"}, "alpha_sampling")])
@@ -171,6 +172,22 @@ def test_copies_together_at_one_scale(n_figures, seed):
 def test_each_copy_at_a_smaller_scale(n_figures, seed):
     _, copies = _scene_ious(n_figures, seed)
     assert min(copies) >= 0.5, copies
+
+
+def test_scale_clusters_from_a_sample_of_the_pairs_match_all_pairs():
+    from intrinsym.detect import DEFAULTS, _scale_clusters
+
+    rng = np.random.default_rng(3)
+    # three scales: profiles with their mass around bin 2, 5 or 8, and noise
+    truth = np.repeat([0, 1, 2], 100)
+    profiles = np.abs(rng.normal(0.0, 0.05, (300, 10)))
+    profiles[np.arange(300), 2 + 3 * truth] += 1.0
+    support = np.arange(300)
+    full = _scale_clusters(profiles, support, dict(DEFAULTS), np.random.default_rng(0))
+    part = _scale_clusters(profiles, support, dict(DEFAULTS, ssm_max_pairs=60), np.random.default_rng(0))
+    for labels in (full, part):  # the same three scales, whatever their numbering
+        assert len(np.unique(labels)) == 3
+        assert all(len(np.unique(labels[truth == t])) == 1 for t in range(3))
 
 
 def test_nested_splits_part_what_one_split_joins():

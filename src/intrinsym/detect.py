@@ -79,6 +79,9 @@ DEFAULTS = dict(
     # keeps ZP's).
     ssm_affinity="local-sets",
     ssm_neighbours=7,
+    # 0: the SSM over all of Phi (paper). N > 0: over a random N of its pairs,
+    # the others by nearest profile (an option; see _scale_clusters).
+    ssm_max_pairs=0,
     scm_sigma=0.1,       # paper 0.01: nearly all-zero SCM (NOTES.md); 0.1 measured better
     # A representative enters the SCM of a scale when more than this share of
     # its set lies in the scale cluster (paper 0.9). The scale clusters split
@@ -144,8 +147,9 @@ def _check_parameters(p: dict) -> None:
         raise InputError(f"pairs_per_sample must be a positive number, got {p['pairs_per_sample']!r}")
     if p["tol"] < 0:
         raise InputError(f"tol must be >= 0, got {p['tol']!r}")
-    if int(p["scm_smax_samples"]) != p["scm_smax_samples"] or p["scm_smax_samples"] < 0:
-        raise InputError(f"scm_smax_samples must be a non-negative integer, got {p['scm_smax_samples']!r}")
+    for name in ("scm_smax_samples", "ssm_max_pairs"):
+        if int(p[name]) != p[name] or p[name] < 0:
+            raise InputError(f"{name} must be a non-negative integer, got {p[name]!r}")
     if not (0 <= p["symmetry_split_quality"] <= 1):
         raise InputError(f"symmetry_split_quality must be in [0, 1], got {p['symmetry_split_quality']!r}")
     for name in ("n_bins", "ssm_neighbours", "scm_knn", "k_max_scales", "k_max_symmetries", "max_rounds",
@@ -239,9 +243,37 @@ def _cluster_peeling(affinity: np.ndarray, k_max: int, gen, min_share: float, ro
     return labels
 
 
+def _scale_clusters(profiles: np.ndarray, support: np.ndarray, p: dict, gen) -> np.ndarray:
+    """Sec. 5: the SSM (EMD-hat between profiles) and its self-tuning clustering into scales.
+
+    With ``ssm_max_pairs`` > 0 and more pairs than that, only a random
+    sample of that many pairs is clustered, and every other pair joins the
+    scale of the sampled pair with the nearest profile (EMD-hat): the SSM and
+    its eigenvectors cost M^2 (13 s of a 23 s run at 9,000 pairs in 3D).
+    """
+    from .scales.emd import emd_hat_matrix
+
+    m = len(profiles)
+    cap = int(p["ssm_max_pairs"])
+    sample = np.arange(m) if not cap or m <= cap else np.sort(gen.choice(m, cap, replace=False))
+    ssm = emd_hat_matrix(profiles[sample])
+    labels = _cluster_peeling(_affinity(ssm, p["ssm_affinity"], p["ssm_neighbours"], support[sample]),
+                              p["k_max_scales"], gen, p["scale_min_share"])
+    if len(sample) == m:
+        return labels
+    out = np.empty(m, np.int64)
+    out[sample] = labels
+    rest = np.setdiff1d(np.arange(m), sample)
+    for chunk in np.array_split(rest, -(-len(rest) // 512)):
+        # EMD-hat rows of the chunk against the sample (the chunk's own columns are dropped)
+        d = emd_hat_matrix(np.vstack([profiles[sample], profiles[chunk]]),
+                           rows=np.arange(len(sample), len(sample) + len(chunk)))[:, :len(sample)]
+        out[chunk] = labels[np.argmin(d, axis=1)]
+    return out
+
+
 def scales_and_symmetries(D, positions, voting, p, gen, timings):
     """Sec. 5 and 6 on arrays: profiles, SSM, scale clusters, then an SCM per scale."""
-    from .scales.emd import emd_hat_matrix
     from .scales.idp import intrinsic_distance_profiles
     from .symmetries import symmetry_correspondence
 
@@ -250,9 +282,7 @@ def scales_and_symmetries(D, positions, voting, p, gen, timings):
     profiles = intrinsic_distance_profiles(D, voting.pairs, voting.support, voting.set_ptr,
                                            voting.pairs[voting.set_members], L=L, n_bins=p["n_bins"],
                                            sigma_b=p["sigma_b"])
-    ssm = emd_hat_matrix(profiles)
-    scale_labels = _cluster_peeling(_affinity(ssm, p["ssm_affinity"], p["ssm_neighbours"], voting.support), p["k_max_scales"],
-                                    gen, p["scale_min_share"])
+    scale_labels = _scale_clusters(profiles, voting.support, p, gen)
     timings["ssm"] = time.perf_counter() - t
     t = time.perf_counter()
     widths = D[voting.pairs[:, 0], voting.pairs[:, 1]]
