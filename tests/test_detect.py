@@ -83,6 +83,7 @@ def test_bad_parameters_are_one_line_errors(argv, pattern, tmp_path, capsys):
                                          ({"symmetry_split_quality": 1.5}, "symmetry_split_quality"),
                                          ({"symmetry_split_levels": 0}, "symmetry_split_levels"),
                                          ({"ssm_max_pairs": -5}, "ssm_max_pairs"),
+                                         ({"sigma_b_local": -0.1}, "sigma_b_local"),
                                          ({"pairs_per_sample": -1.0}, "pairs_per_sample"),
                                          ({"ssm_affinity": "cosine"}, "ssm_affinity"),
                                          ({"alpha_sampling": "greedy"}, "alpha_sampling")])
@@ -188,6 +189,17 @@ def test_scale_clusters_from_a_sample_of_the_pairs_match_all_pairs():
     for labels in (full, part):  # the same three scales, whatever their numbering
         assert len(np.unique(labels)) == 3
         assert all(len(np.unique(labels[truth == t])) == 1 for t in range(3))
+
+
+def test_a_second_idp_width_adds_its_own_scales(scene):
+    both = detect(scene, n_samples=200, rng=0, cache=False, sigma_b_local=0.2)
+    wide = detect(scene, n_samples=200, rng=0, cache=False)
+    local = detect(scene, n_samples=200, rng=0, cache=False, sigma_b=0.2)
+
+    def key(res):
+        return sorted((round(s.scale, 9), len(s.pairs)) for s in res.scales)
+    assert key(both) == sorted(key(wide) + key(local))
+    np.testing.assert_array_equal(both.scale_labels, wide.scale_labels)  # the result's labels are sigma_b's
 
 
 def test_nested_splits_part_what_one_split_joins():

@@ -82,6 +82,9 @@ DEFAULTS = dict(
     # 0: the SSM over all of Phi (paper). N > 0: over a random N of its pairs,
     # the others by nearest profile (an option; see _scale_clusters).
     ssm_max_pairs=0,
+    # 0: off. A second IDP width: the scales of both are returned together
+    # (profiles and scale_labels in the result are sigma_b's).
+    sigma_b_local=0.0,
     scm_sigma=0.1,       # paper 0.01: nearly all-zero SCM (NOTES.md); 0.1 measured better
     # A representative enters the SCM of a scale when more than this share of
     # its set lies in the scale cluster (paper 0.9). The scale clusters split
@@ -129,6 +132,8 @@ PAPER = dict(DEFAULTS, tol=0.0, p_e=0.00003, p_t=0.001, alpha_sampling="uniform"
 
 
 def _check_parameters(p: dict) -> None:
+    if not (np.isfinite(p["sigma_b_local"]) and p["sigma_b_local"] >= 0):
+        raise InputError(f"sigma_b_local must be 0 (off) or a positive number, got {p['sigma_b_local']!r}")
     for name in ("eps_d", "min_width", "sigma_b", "scm_sigma"):
         if not (np.isfinite(p[name]) and p[name] > 0) and not (name == "min_width" and p[name] == 0):
             raise InputError(f"{name} must be a positive number, got {p[name]!r}")
@@ -279,16 +284,22 @@ def scales_and_symmetries(D, positions, voting, p, gen, timings):
 
     L = float(D.max())
     t = time.perf_counter()
-    profiles = intrinsic_distance_profiles(D, voting.pairs, voting.support, voting.set_ptr,
-                                           voting.pairs[voting.set_members], L=L, n_bins=p["n_bins"],
-                                           sigma_b=p["sigma_b"])
-    scale_labels = _scale_clusters(profiles, voting.support, p, gen)
+    # the scale clusters of each IDP width (a second, local width is an option: the
+    # widths trade the scene's two levels against each other in 3D, BENCHMARKS.md)
+    found = []
+    for width in [p["sigma_b"]] + ([p["sigma_b_local"]] if p["sigma_b_local"] else []):
+        profiles_w = intrinsic_distance_profiles(D, voting.pairs, voting.support, voting.set_ptr,
+                                                 voting.pairs[voting.set_members], L=L, n_bins=p["n_bins"],
+                                                 sigma_b=width)
+        labels_w = _scale_clusters(profiles_w, voting.support, p, gen)
+        found += [np.flatnonzero(labels_w == c) for c in np.unique(labels_w)]
+        if width == p["sigma_b"]:
+            profiles, scale_labels = profiles_w, labels_w
     timings["ssm"] = time.perf_counter() - t
     t = time.perf_counter()
     widths = D[voting.pairs[:, 0], voting.pairs[:, 1]]
     scales = []
-    for c in np.unique(scale_labels):
-        members = np.flatnonzero(scale_labels == c)
+    for members in found:
         scm = symmetry_correspondence(D, positions, voting, members, sigma=p["scm_sigma"],
                                       coverage=p["scm_coverage"], knn=p["scm_knn"],
                                       translation_bound=p["translation_bound"],
