@@ -534,3 +534,34 @@ def test_sparse_products_match_dense_eigenvectors():
     x = rng.normal(size=len(lap))
     np.testing.assert_allclose(sp @ x, lap @ x, atol=1e-10)
     assert isinstance(_sparse_if_worth_it(np.ones((5, 5))), np.ndarray)  # dense stays dense
+
+
+def test_tiled_symmetry_check_and_symmetrisation_match_the_plain_loops():
+    from intrinsym.clustering.spectral import _scan_square, _symmetrize_inplace
+
+    rng = np.random.default_rng(0)
+    n = 150  # more than two tiles of 64
+    a = rng.random((n, n))
+    a = a + a.T
+    assert _scan_square(a, 1e-9)[2] == -1
+    b = a.copy()
+    b[3, 140] += 1.0  # far from the diagonal, in another tile
+    b[100, 120] += 1.0
+    assert _scan_square(b, 1e-9)[2] == 3 * n + 140  # the first in row order
+    c = rng.random((n, n))
+    want = (c + c.T) / 2
+    _symmetrize_inplace(c)
+    np.testing.assert_array_equal(c, want)
+
+
+def test_local_scaling_affinity_in_the_distances_own_memory():
+    rng = np.random.default_rng(1)
+    P = rng.normal(size=(40, 2))
+    d = np.linalg.norm(P[:, None] - P[None], axis=2)
+    groups = np.repeat(np.arange(8), 5)
+    want = local_scaling_affinity(d, K=5, groups=groups)
+    mine = d.copy()
+    got = local_scaling_affinity(mine, K=5, groups=groups, overwrite_dist=True)
+    assert np.shares_memory(got, mine)
+    np.testing.assert_array_equal(got, want)
+    assert not np.shares_memory(want, d)

@@ -169,7 +169,9 @@ def _affinity(dist: np.ndarray, how: str, K: int, groups=None) -> np.ndarray:
     from .clustering import gaussian_affinity, local_scaling_affinity
 
     if how in ("local", "local-sets"):
-        return local_scaling_affinity(dist, K=min(K, len(dist) - 1), groups=groups if how == "local-sets" else None)
+        # the SSM is built for this call only: the affinity may take its memory
+        return local_scaling_affinity(dist, K=min(K, len(dist) - 1), groups=groups if how == "local-sets" else None,
+                                      overwrite_dist=True)
     off = dist[~np.eye(len(dist), dtype=bool)]
     return gaussian_affinity(dist, float(np.median(off)) if len(off) else 1.0)
 

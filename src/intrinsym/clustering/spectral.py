@@ -203,11 +203,28 @@ def _scan_square(a, sym_rtol):
     if bad_finite >= 0 or sym_rtol < 0.0:
         return bad_finite, bad_neg, bad_sym
     tol = sym_rtol * scale
-    for i in range(n):
+    if not _any_asymmetric(a, tol):
+        return bad_finite, bad_neg, bad_sym
+    for i in range(n):  # the first offending pair, in row order, for the message
         for j in range(i + 1, n):
             if abs(a[i, j] - a[j, i]) > tol:
                 return bad_finite, bad_neg, i * n + j
     return bad_finite, bad_neg, bad_sym
+
+
+_TILE = 64  # a[i, j] against a[j, i] tile by tile: reading a column of a large matrix misses the cache
+
+
+@njit(cache=True)
+def _any_asymmetric(a, tol):
+    n = a.shape[0]
+    for bi in range(0, n, _TILE):
+        for bj in range(bi, n, _TILE):
+            for i in range(bi, min(bi + _TILE, n)):
+                for j in range(max(bj, i + 1), min(bj + _TILE, n)):
+                    if abs(a[i, j] - a[j, i]) > tol:
+                        return True
+    return False
 
 
 def _as_square(x, name: str, copy: bool = True) -> np.ndarray:
@@ -271,8 +288,8 @@ def _as_float(value, name: str, *, positive: bool = False, nonneg: bool = False)
 # --------------------------------------------------------------------------
 
 
-def _distance_matrix(dist) -> np.ndarray:
-    d = _as_square(dist, "dist")  # a private copy
+def _distance_matrix(dist, overwrite: bool = False) -> np.ndarray:
+    d = _as_square(dist, "dist", copy=not overwrite)  # a private copy unless overwrite
     _check_square(d, "dist", None)
     _symmetrize_inplace(d)
     np.fill_diagonal(d, 0.0)
@@ -335,7 +352,7 @@ def _kth_outside_group(d, g, k):
     return out
 
 
-def local_scaling_affinity(dist, K: int = 7, groups=None) -> np.ndarray:
+def local_scaling_affinity(dist, K: int = 7, groups=None, overwrite_dist: bool = False) -> np.ndarray:
     """ZP's locally scaled affinity ``A_ij = exp(-d_ij^2 / (sigma_i sigma_j))``.
 
     ZP 2004 Sec. 2, eq. (2), with ``sigma_i`` from :func:`local_scales`;
@@ -354,6 +371,9 @@ def local_scaling_affinity(dist, K: int = 7, groups=None) -> np.ndarray:
         points keep the plain scale). For points that are near-duplicates by
         construction (the pairs of one voted set share one IDP), the plain
         scale is ~0 and each group falls off the graph as its own component.
+    overwrite_dist : bool, default False
+        Build the affinity in ``dist``'s own memory (a float64 C-ordered
+        array the caller no longer needs) instead of a copy.
 
     Returns
     -------
@@ -367,12 +387,12 @@ def local_scaling_affinity(dist, K: int = 7, groups=None) -> np.ndarray:
     floors ``sigma_i sigma_j`` at an absolute 0.004 instead, which depends on
     the units). If every scale is zero (all points coincide) all scales are 1.
     """
-    d = _distance_matrix(dist)
+    d = _distance_matrix(dist, overwrite=overwrite_dist)
     sigma = _local_scales(d, _as_int(K, "K", 1), groups)
     positive = sigma[sigma > 0]
     floor = float(positive.min()) if positive.size else 1.0
     sigma = np.maximum(sigma, floor)
-    _scaled_gaussian_inplace(d, sigma)  # d is a private copy: no second n x n array
+    _scaled_gaussian_inplace(d, sigma)  # in place: no second n x n array
     return d
 
 
@@ -429,11 +449,13 @@ def _prepare_affinity(affinity, sym_rtol: float, overwrite: bool = False) -> np.
 @njit(cache=True)
 def _symmetrize_inplace(a):
     n = a.shape[0]
-    for i in range(n):
-        for j in range(i + 1, n):
-            m = 0.5 * (a[i, j] + a[j, i])
-            a[i, j] = m
-            a[j, i] = m
+    for bi in range(0, n, _TILE):  # tiled, as _any_asymmetric
+        for bj in range(bi, n, _TILE):
+            for i in range(bi, min(bi + _TILE, n)):
+                for j in range(max(bj, i + 1), min(bj + _TILE, n)):
+                    m = 0.5 * (a[i, j] + a[j, i])
+                    a[i, j] = m
+                    a[j, i] = m
 
 
 def _normalize_inplace(a: np.ndarray) -> np.ndarray:
