@@ -2,7 +2,7 @@
 
 Usage::
 
-    python bench/detect_real.py [--data ../shared/data] [--seed 0]
+    python bench/detect_real.py [--data ../shared/data] [--seed 0] [--set NAME=VALUE ...] [--shapes REL ...]
 
 Shapes (skipped when absent): MPEG-7 beetle-2, butterfly-1 (2D, 500
 samples); PSB 121 (octopus), TOSCA centaur0 (3D, 3,000 samples). Distances
@@ -22,6 +22,9 @@ sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "src"))
 from intrinsym import _log, load_shape  # noqa: E402
 from intrinsym.detect import detect  # noqa: E402
 
+sys.path.insert(0, str(Path(__file__).resolve().parent))
+from detect_scenes import _overrides  # noqa: E402
+
 SHAPES = ["2d/mpeg7/beetle-2.gif", "2d/mpeg7/butterfly-1.gif", "3d/psb_shrec07/121.off", "3d/tosca/centaur0.off"]
 
 #: Table 1 of the paper: model, #s, t_vote, #sp, t_ssm, #l, t_scm (seconds, 3.4 GHz, 2012)
@@ -34,20 +37,24 @@ def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--data", default=str(Path(__file__).resolve().parents[2] / "shared" / "data"))
     ap.add_argument("--seed", type=int, default=0)
+    ap.add_argument("--set", nargs="*", default=[], metavar="NAME=VALUE",
+                    help="override defaults (values read as JSON where they parse), as in detect_scenes.py")
+    ap.add_argument("--shapes", nargs="*", default=SHAPES, help="paths under --data (default: the four above)")
     args = ap.parse_args()
+    overrides = _overrides(args.set)
     _log.set_progress(False)
-    print(f"`python bench/detect_real.py --seed {args.seed}`, {time.strftime('%Y-%m-%d')}\n")
+    print(f"`python {' '.join(sys.argv)}`, {time.strftime('%Y-%m-%d')}\n")
     print("| model | #s | t_vote s | #sp | t_ssm s | #l | t_scm s | after distances s |")
     print("|---|---:|---:|---:|---:|---:|---:|---:|")
     for name, s, tv, sp, ts, nl, tc in PAPER_TABLE_1:
         print(f"| paper: {name} | {s:,} | {tv} | {sp:,} | {ts} | {nl} | {tc} | {tv + ts + tc} |")
-    for rel in SHAPES:
+    for rel in args.shapes:
         path = Path(args.data) / rel
         if not path.exists():
             print(f"| {rel} (absent) | | | | | | | |")
             continue
         shape = load_shape(path, largest_blob=True)
-        res = detect(shape, rng=args.seed)
+        res = detect(shape, rng=args.seed, **overrides)
         t = res.timings
         after = t["voting"] + t["ssm"] + t["scm"]
         print(f"| {rel} | {len(res.samples):,} | {t['voting']:.2f} | {len(res.voting.pairs):,} | {t['ssm']:.2f} | "

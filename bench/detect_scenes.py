@@ -40,6 +40,18 @@ def run(shape, n_figures, seed, params, voxel=None, n_samples=None):
     return res, g[0], copies
 
 
+def _overrides(items) -> dict:
+    """``["name=value", ...]`` -> {name: value}, values read as JSON where they parse."""
+    out = {}
+    for item in items:
+        name, _, value = item.partition("=")
+        try:
+            out[name] = json.loads(value)
+        except ValueError:
+            out[name] = value
+    return out
+
+
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--seeds", type=int, nargs="*", default=[0, 1, 2])
@@ -53,13 +65,7 @@ def main() -> None:
                     help="override defaults, e.g. alpha_sampling=sweep pairs_per_sample=3 (values read as JSON "
                          "where they parse)")
     args = ap.parse_args()
-    overrides = {}
-    for item in args.set:
-        name, _, value = item.partition("=")
-        try:
-            overrides[name] = json.loads(value)
-        except ValueError:
-            overrides[name] = value
+    overrides = _overrides(args.set)
     _log.set_progress(False)
     print(f"`python {' '.join(sys.argv)}`, {time.strftime('%Y-%m-%d')}\n")
     print("| scene | parameters | seed | scales | group IoU | copy IoUs | voting s | ssm s | scm s | total s |")
