@@ -23,7 +23,7 @@ from intrinsym import _log, load_shape  # noqa: E402
 from intrinsym.detect import detect  # noqa: E402
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
-from detect_scenes import _overrides  # noqa: E402
+from detect_scenes import _overrides, add_overrides_option  # noqa: E402
 
 SHAPES = ["2d/mpeg7/beetle-2.gif", "2d/mpeg7/butterfly-1.gif", "3d/psb_shrec07/121.off", "3d/tosca/centaur0.off"]
 
@@ -37,8 +37,7 @@ def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--data", default=str(Path(__file__).resolve().parents[2] / "shared" / "data"))
     ap.add_argument("--seed", type=int, default=0)
-    ap.add_argument("--set", nargs="*", default=[], metavar="NAME=VALUE",
-                    help="override defaults (values read as JSON where they parse), as in detect_scenes.py")
+    add_overrides_option(ap)
     ap.add_argument("--shapes", nargs="*", default=SHAPES, help="paths under --data (default: the four above)")
     args = ap.parse_args()
     overrides = _overrides(args.set)

@@ -40,6 +40,13 @@ def run(shape, n_figures, seed, params, voxel=None, n_samples=None):
     return res, g[0], copies
 
 
+def add_overrides_option(ap: argparse.ArgumentParser) -> None:
+    """``--set NAME=VALUE ...``: detector parameters over the defaults (read back with :func:`_overrides`)."""
+    ap.add_argument("--set", nargs="*", default=[], metavar="NAME=VALUE",
+                    help="override defaults, e.g. alpha_sampling=sweep pairs_per_sample=3 (values read as JSON "
+                         "where they parse)")
+
+
 def _overrides(items) -> dict:
     """``["name=value", ...]`` -> {name: value}, values read as JSON where they parse."""
     out = {}
@@ -61,9 +68,7 @@ def main() -> None:
     ap.add_argument("--parameters", nargs="*", choices=("paper", "defaults"), default=["paper", "defaults"])
     ap.add_argument("--mesh-section", type=float, default=1.0, help="figures_on_base_mesh(section=...)")
     ap.add_argument("--mesh-base", choices=("slab", "bar"), default="slab", help="figures_on_base_mesh(base=...)")
-    ap.add_argument("--set", nargs="*", default=[], metavar="NAME=VALUE",
-                    help="override defaults, e.g. alpha_sampling=sweep pairs_per_sample=3 (values read as JSON "
-                         "where they parse)")
+    add_overrides_option(ap)
     args = ap.parse_args()
     overrides = _overrides(args.set)
     _log.set_progress(False)

@@ -77,3 +77,16 @@ def test_bad_rng():
         sample_shape(_square(), 10, rng="seed")
     with pytest.raises(InputError, match="non-negative"):
         sample_shape(_square(), 10, rng=-1)
+
+
+def test_farthest_point_order_of_a_distance_matrix():
+    from intrinsym.sampling.farthest import farthest_point_order
+
+    rng = np.random.default_rng(2)
+    P = rng.normal(size=(60, 3))
+    D = np.linalg.norm(P[:, None] - P[None], axis=2)
+    order = farthest_point_order(D, 7)
+    assert order[0] == 7 and sorted(order.tolist()) == list(range(60))
+    for k in range(1, 60):  # each next one the farthest from those before
+        d = D[order[:k]].min(axis=0)
+        assert d[order[k]] == d.max()

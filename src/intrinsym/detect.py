@@ -198,7 +198,10 @@ def _cluster(affinity: np.ndarray, k_max: int, gen, split_quality: float | None 
 
 
 def _cluster_nested(affinity: np.ndarray, k_max: int, gen, split_quality: float, levels: int) -> np.ndarray:
-    """:func:`_cluster`, then each cluster again on its own, ``levels`` deep in all (recursive bipartition in the spirit of Shi & Malik 2000)."""
+    """:func:`_cluster`, then each cluster again on its own, ``levels`` deep in all.
+
+    Recursive splitting in the spirit of Shi & Malik's recursive two-way cut (2000).
+    """
     # the top call may let _cluster overwrite the affinity only when no sub-block is read afterwards
     labels = _cluster(affinity if levels <= 1 else affinity.copy(), k_max, gen, split_quality)
     if levels <= 1 or labels.max() == 0:
@@ -288,15 +291,14 @@ def scales_and_symmetries(D, positions, voting, p, gen, timings):
     t = time.perf_counter()
     # the scale clusters of each IDP width (a second, local width is an option: the
     # widths trade the scene's two levels against each other in 3D, BENCHMARKS.md)
-    found = []
+    per_width = []
     for width in [p["sigma_b"]] + ([p["sigma_b_local"]] if p["sigma_b_local"] else []):
         profiles_w = intrinsic_distance_profiles(D, voting.pairs, voting.support, voting.set_ptr,
                                                  voting.pairs[voting.set_members], L=L, n_bins=p["n_bins"],
                                                  sigma_b=width)
-        labels_w = _scale_clusters(profiles_w, voting.support, p, gen)
-        found += [np.flatnonzero(labels_w == c) for c in np.unique(labels_w)]
-        if width == p["sigma_b"]:
-            profiles, scale_labels = profiles_w, labels_w
+        per_width.append((profiles_w, _scale_clusters(profiles_w, voting.support, p, gen)))
+    profiles, scale_labels = per_width[0]  # the result's are sigma_b's
+    found = [np.flatnonzero(labels == c) for _, labels in per_width for c in np.unique(labels)]
     timings["ssm"] = time.perf_counter() - t
     t = time.perf_counter()
     widths = D[voting.pairs[:, 0], voting.pairs[:, 1]]

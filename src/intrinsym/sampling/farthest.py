@@ -52,3 +52,30 @@ def farthest_point_sampling(points: np.ndarray, n: int, first: int = 0) -> np.nd
     if not 1 <= n <= len(pts):
         raise ValueError(f"cannot choose {n} of {len(pts)} candidates")
     return _fps(pts, int(n), int(first))
+
+
+@njit(cache=True)
+def _fps_matrix(D, first):
+    m = D.shape[0]
+    order = np.empty(m, np.int64)
+    dist = D[first].copy()
+    order[0] = first
+    for k in range(1, m):
+        best_i = 0
+        for i in range(m):
+            if dist[i] > dist[best_i]:
+                best_i = i
+        order[k] = best_i
+        for i in range(m):
+            if D[best_i, i] < dist[i]:
+                dist[i] = D[best_i, i]
+    return order
+
+
+def farthest_point_order(D: np.ndarray, first: int = 0) -> np.ndarray:
+    """All indices of a distance matrix in farthest-point order (the metric of ``D``, not Euclidean).
+
+    Like :func:`farthest_point_sampling`, each next index is the farthest
+    from those before (the lowest index among ties), starting at ``first``.
+    """
+    return _fps_matrix(np.ascontiguousarray(D, dtype=np.float64), int(first))

@@ -25,6 +25,7 @@ from numba import njit, prange
 from .._log import logger, progress
 from .._rng import as_generator
 from ..errors import InputError
+from ..sampling.farthest import farthest_point_order
 from .criterion import as_partial_map, filter_satisfying, pairs_satisfying
 
 
@@ -176,12 +177,8 @@ class _Sweep:
             lists.append(np.where(ok, pa, -1))
         # interleaved: the best twin at every radius, then the second best, ...
         self.twins = np.stack(lists, axis=2).reshape(n, -1)
-        order = [int(gen.integers(n))]
-        d = D[order[0]].copy()
-        for _ in range(n - 1):
-            order.append(int(np.argmax(d)))
-            np.minimum(d, D[order[-1]], out=d)
-        self.order, self.pos, self.pending = order, 0, []
+        self.order = farthest_point_order(D, int(gen.integers(n))).tolist()
+        self.pos, self.pending = 0, []
         self.D, self.images, self.spread = D, images, spread
         self.per_point, self.random_share = per_point, random_share
         self.fallback = _WidthStratified(D, min_width)
