@@ -5,8 +5,11 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
+from hypothesis import given, settings
+from hypothesis import strategies as st
+
 from intrinsym.errors import InputError
-from intrinsym.scales.emd import emd_hat_1d, emd_hat_matrix, ground_distance_matrix
+from intrinsym.scales.emd import emd_hat_1d, emd_hat_matrix, emd_hat_nearest, ground_distance_matrix
 
 
 def random_profile(rng, n=10):
@@ -225,3 +228,47 @@ def test_errors_1d(p, q, kw, match):
 def test_errors_matrix(H, kw, match):
     with pytest.raises(InputError, match=match):
         emd_hat_matrix(H, **kw)
+
+
+@pytest.mark.parametrize("penalty", [-1.0, 0.0, 2.5])
+def test_nearest_is_the_argmin_of_the_matrix(penalty):
+    rng = np.random.default_rng(11)
+    R = np.array([random_profile(rng) for _ in range(300)])
+    # duplicates and a query equal to one of them: ties go to the lowest index, as argmin's
+    R[250] = R[17]
+    R[251] = R[17]
+    Q = np.vstack([np.array([random_profile(rng) for _ in range(200)]), R[17], R[5] * 1.5, np.zeros((1, 10))])
+    S = emd_hat_matrix(np.vstack([R, Q]), rows=np.arange(len(R), len(R) + len(Q)),
+                       extra_mass_penalty=penalty)[:, :len(R)]
+    idx, val = emd_hat_nearest(Q, R, extra_mass_penalty=penalty)
+    np.testing.assert_array_equal(idx, np.argmin(S, axis=1))
+    np.testing.assert_array_equal(val, S[np.arange(len(Q)), idx])
+    if penalty != 0.0:  # without a penalty a lighter profile is free to match inside a heavier one
+        assert idx[200] == 17 and val[200] == 0.0
+
+
+@given(st.integers(0, 2**31 - 1), st.integers(1, 40), st.integers(1, 40), st.floats(0.1, 5.0))
+@settings(max_examples=40, deadline=None)
+def test_nearest_property(seed, n_ref, n_q, bin_width):
+    rng = np.random.default_rng(seed)
+    # few distinct masses: many equal bounds and exact ties
+    R = rng.integers(0, 3, size=(n_ref, 10)).astype(float)
+    Q = rng.integers(0, 3, size=(n_q, 10)).astype(float)
+    S = emd_hat_matrix(np.vstack([R, Q]), bin_width, rows=np.arange(n_ref, n_ref + n_q))[:, :n_ref]
+    idx, _ = emd_hat_nearest(Q, R, bin_width)
+    np.testing.assert_array_equal(idx, np.argmin(S, axis=1))
+
+
+@pytest.mark.parametrize(
+    "Q, R, match",
+    [
+        (np.ones((2, 10)), np.ones((0, 10)), "at least one profile"),
+        (np.ones((2, 10)), np.ones((3, 9)), "same number of bins"),
+        (np.ones(10), np.ones((3, 10)), "queries must have shape"),
+        (np.ones((2, 10)), -np.ones((3, 10)), "reference must be non-negative"),
+    ],
+)
+def test_errors_nearest(Q, R, match):
+    with pytest.raises(InputError, match=match) as info:
+        emd_hat_nearest(Q, R)
+    assert "\n" not in str(info.value)

@@ -522,6 +522,20 @@ def test_overwrite_affinity_gives_the_same_clustering():
     assert got.k == ref.k == 3
 
 
+def test_unchecked_affinity_gives_the_same_clustering_and_checked_one_still_refuses():
+    rng = np.random.default_rng(7)
+    pts = np.r_[rng.normal(0, 0.3, (40, 2)), rng.normal(3, 0.3, (40, 2))]
+    a = local_scaling_affinity(np.linalg.norm(pts[:, None] - pts[None], axis=2), K=7)
+    ref = self_tuning_spectral_clustering(a, rng=0)
+    got = self_tuning_spectral_clustering(a, rng=0, check_affinity=False)
+    np.testing.assert_array_equal(got.labels, ref.labels)
+    assert got.qualities == ref.qualities
+    bad = a.copy()
+    bad[0, 1] = -1.0
+    with pytest.raises(InputError, match="non-negative"):
+        self_tuning_spectral_clustering(bad, rng=0)
+
+
 def test_sparse_products_match_dense_eigenvectors():
     # far-apart blobs: most locally scaled affinities underflow, the CSR path is taken
     from intrinsym.clustering.spectral import _sparse_if_worth_it

@@ -2,6 +2,8 @@
 
 import numpy as np
 import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
 
 from intrinsym import InputError
 from intrinsym.voting import criterion_deviation, pairs_satisfying, vote
@@ -147,6 +149,24 @@ def test_signature_partners_match_brute_force():
         np.testing.assert_array_equal(ok[i], np.isfinite(L1[i, want]))
 
 
+@pytest.mark.parametrize("min_width, k", [(0.5, 5), (3.0, 9), (0.0, 12)])
+def test_signature_partners_keep_a_stable_sort_order_with_ties_and_few_candidates(min_width, k):
+    from intrinsym.voting.vote import _closest_rows
+
+    rng = np.random.default_rng(8)
+    D = _random_D(40, 3)
+    # integer cumulative histograms: many equal L1 distances; a large min_width leaves rows few candidates
+    C = np.cumsum(rng.integers(0, 2, (40, 4)), axis=1).astype(float)
+    partners, ok = _closest_rows(C, D, min_width, k)
+    L1 = np.abs(C[:, None] - C[None]).sum(axis=2)
+    L1[D < min_width] = np.inf
+    assert (~ok).any() or min_width < 3.0
+    for i in range(40):
+        want = np.argsort(L1[i], kind="mergesort")[:k]
+        np.testing.assert_array_equal(partners[i], want)
+        np.testing.assert_array_equal(ok[i], np.isfinite(L1[i, want]))
+
+
 def test_width_stratified_bins_hold_their_widths():
     from intrinsym.voting.vote import _WidthStratified
 
@@ -162,6 +182,14 @@ def test_width_stratified_bins_hold_their_widths():
         assert ((got >= edges[b] - 1e-12) & (got <= edges[b + 1] + 1e-12)).all()
     gen = np.random.default_rng(0)
     assert all(D[p] >= 0.2 for p in (w(gen) for _ in range(50)))
+    # within a bin, pairs in row order: the stable sort by bin of the upper triangle
+    i, j = iu[0][D[iu] >= 0.2], iu[1][D[iu] >= 0.2]
+    b = np.minimum(((widths - lo) * (8 / (hi - lo))).astype(np.int64), 7)
+    order = np.argsort(b, kind="stable")
+    np.testing.assert_array_equal(w.i, i[order])
+    np.testing.assert_array_equal(w.j, j[order])
+    # no pair above the guard: nothing to draw
+    assert _WidthStratified(D, 1e9)(gen) is None
 
 
 def test_row_histograms_against_numpy():
@@ -200,3 +228,13 @@ def test_sweep_visits_in_farthest_point_order_and_skips_known_images():
     everything = {i: set(range(50)) for i in range(50)}  # every twin explained: width-stratified draws
     sw2 = _Sweep(D, 0.1, np.random.default_rng(0), everything, spread=10.0, random_share=0.0)
     assert D[sw2(gen)] >= 0.1
+
+
+@given(st.lists(st.integers(0, 60), max_size=30), st.lists(st.integers(0, 60), min_size=1, max_size=3),
+       st.booleans())
+@settings(max_examples=80, deadline=None)
+def test_adding_codes_is_np_unique(codes, extra, presorted):
+    from intrinsym.voting.vote import _with_codes
+
+    arr = np.unique(codes) if presorted else np.array(codes, np.int64)
+    np.testing.assert_array_equal(_with_codes(arr.astype(np.int64), extra), np.unique(np.r_[codes, extra]))

@@ -190,8 +190,10 @@ def _cluster(affinity: np.ndarray, k_max: int, gen, split_quality: float | None 
     m = len(affinity)
     if m < 3:
         return np.zeros(m, np.int64)
-    # the affinities are built here for this call only: no private copy needed
-    res = self_tuning_spectral_clustering(affinity, k_max=min(k_max, m - 1), rng=gen, overwrite_affinity=True)
+    # the affinities are built here for this call only (no private copy needed),
+    # finite, non-negative and symmetric by construction (no scan needed)
+    res = self_tuning_spectral_clustering(affinity, k_max=min(k_max, m - 1), rng=gen, overwrite_affinity=True,
+                                          check_affinity=False)
     if split_quality is not None and max(res.qualities.values()) < split_quality:
         return np.zeros(m, np.int64)
     return res.labels
@@ -261,7 +263,7 @@ def _scale_clusters(profiles: np.ndarray, support: np.ndarray, p: dict, gen) -> 
     scale of the sampled pair with the nearest profile (EMD-hat): the SSM and
     its eigenvectors cost M^2 (13 s of a 23 s run at 9,000 pairs in 3D).
     """
-    from .scales.emd import emd_hat_matrix
+    from .scales.emd import emd_hat_matrix, emd_hat_nearest
 
     m = len(profiles)
     cap = int(p["ssm_max_pairs"])
@@ -274,11 +276,7 @@ def _scale_clusters(profiles: np.ndarray, support: np.ndarray, p: dict, gen) -> 
     out = np.empty(m, np.int64)
     out[sample] = labels
     rest = np.setdiff1d(np.arange(m), sample)
-    for chunk in np.array_split(rest, -(-len(rest) // 512)):
-        # EMD-hat rows of the chunk against the sample (the chunk's own columns are dropped)
-        d = emd_hat_matrix(np.vstack([profiles[sample], profiles[chunk]]),
-                           rows=np.arange(len(sample), len(sample) + len(chunk)))[:, :len(sample)]
-        out[chunk] = labels[np.argmin(d, axis=1)]
+    out[rest] = labels[emd_hat_nearest(profiles[rest], profiles[sample])[0]]
     return out
 
 

@@ -437,10 +437,11 @@ def gaussian_affinity(dist, sigma: float) -> np.ndarray:
 # --------------------------------------------------------------------------
 
 
-def _prepare_affinity(affinity, sym_rtol: float, overwrite: bool = False) -> np.ndarray:
+def _prepare_affinity(affinity, sym_rtol: float, overwrite: bool = False, check: bool = True) -> np.ndarray:
     """Validated float64 copy, symmetrised ``(A + A^T)/2``, zero diagonal."""
     a = _as_square(affinity, "affinity", copy=not overwrite)  # a private copy unless overwrite
-    _check_square(a, "affinity", sym_rtol)
+    if check:
+        _check_square(a, "affinity", sym_rtol)
     _symmetrize_inplace(a)
     np.fill_diagonal(a, 0.0)
     return a
@@ -1096,6 +1097,7 @@ def self_tuning_spectral_clustering(
     split_tol: float = DEFAULT_SPLIT_TOL,
     eigen_tol: float = DEFAULT_EIGEN_TOL,
     overwrite_affinity: bool = False,
+    check_affinity: bool = True,
 ) -> SpectralClustering:
     """Cluster by rotating eigenvectors; choose the number of clusters (ZP 2004).
 
@@ -1159,6 +1161,11 @@ def self_tuning_spectral_clustering(
     overwrite_affinity : bool, default False
         Allow a float64 C-contiguous ``affinity`` to be used as working
         memory (as scipy's ``overwrite_a``): no private n x n copy.
+    check_affinity : bool, default True
+        False skips the scan for non-finite, negative and asymmetric
+        entries (as scipy's ``check_finite=False``), for callers that built
+        the affinity themselves; the matrix is still symmetrised. A full
+        scan costs about as much as one ARPACK run on a 4,500-point scale.
 
     Returns
     -------
@@ -1209,7 +1216,7 @@ def self_tuning_spectral_clustering(
     no point leaves no label, so ``k`` can be below ``k_rotation``.
     """
     a = _prepare_affinity(affinity, _as_float(symmetry_tol, "symmetry_tol", nonneg=True),
-                          overwrite=bool(overwrite_affinity))
+                          overwrite=bool(overwrite_affinity), check=bool(check_affinity))
     n = a.shape[0]
     if k is not None:
         k_fixed = _as_int(k, "k", 1, n)

@@ -68,6 +68,7 @@ __all__ = [
     "emd_hat_1d",
     "emd_hat_1d_kernel",
     "emd_hat_matrix",
+    "emd_hat_nearest",
     "ground_distance_matrix",
 ]
 
@@ -349,3 +350,101 @@ def emd_hat_matrix(profiles, bin_width=1.0, *, rows=None, extra_mass_penalty=-1.
     if r.size and (r.min() < 0 or r.max() >= m):
         raise InputError(f"rows must lie in [0, {m}), got range [{r.min()}, {r.max()}]")
     return _emd_rows(H, r, w, pen)
+
+
+@njit(cache=True, parallel=True)
+def _emd_nearest(Q, R, order, sorted_mass, w, pen):
+    nq, n = Q.shape
+    m = R.shape[0]
+    best_idx = np.full(nq, -1, np.int64)
+    best_val = np.full(nq, np.inf)
+    for a in prange(nq):
+        seg_len = np.empty(2 * n + 1)
+        seg_slope = np.empty(2 * n + 1)
+        mq = 0.0
+        for k in range(n):
+            mq += Q[a, k]
+        hi = np.searchsorted(sorted_mass, mq)
+        lo = hi - 1
+        best = np.inf
+        bi = -1
+        while lo >= 0 or hi < m:
+            # walk outwards by mass; EMD-hat >= pen * |mass difference| (the flow
+            # cost is >= 0), so once the nearer side's bound exceeds the best
+            # value found, no other reference can beat it
+            b_lo = pen * (mq - sorted_mass[lo]) if lo >= 0 else np.inf
+            b_hi = pen * (sorted_mass[hi] - mq) if hi < m else np.inf
+            if b_lo <= b_hi:
+                j = order[lo]
+                bound = b_lo
+                lo -= 1
+            else:
+                j = order[hi]
+                bound = b_hi
+                hi += 1
+            # the slack covers the flow cost's rounding below 0
+            if bound > best + 1e-9 * (1.0 + best):
+                break
+            v = emd_hat_1d_kernel(Q[a], R[j], w, pen, seg_len, seg_slope)
+            if v < best or (v == best and j < bi):
+                best = v
+                bi = j
+        best_idx[a] = bi
+        best_val[a] = best
+    return best_idx, best_val
+
+
+def emd_hat_nearest(queries, reference, bin_width=1.0, *, extra_mass_penalty=-1.0):
+    """For each query profile, the reference profile nearest in EMD-hat.
+
+    Exactly ``argmin`` over the rows of the query-reference EMD-hat matrix
+    (the lowest reference index among ties), without computing all of it:
+    references are visited by how close their mass is to the query's, and the
+    search stops once ``penalty * |mass difference|``, a lower bound of
+    EMD-hat, exceeds the best value found.
+
+    Parameters
+    ----------
+    queries : (Mq, l) array_like
+        Non-negative finite histograms.
+    reference : (Mr, l) array_like, Mr >= 1
+        Non-negative finite histograms with the same number of bins.
+    bin_width, extra_mass_penalty : as in :func:`emd_hat_matrix`.
+
+    Returns
+    -------
+    index : (Mq,) int64
+        Row of ``reference`` nearest to each query.
+    distance : (Mq,) float64
+        ``EMD-hat(queries[a], reference[index[a]])``.
+
+    Raises
+    ------
+    InputError
+        Wrong shapes, negative / non-finite entries, an empty reference.
+    """
+    Q = _check_hist(queries, "queries", 2)
+    R = _check_hist(reference, "reference", 2)
+    if Q.shape[1] != R.shape[1]:
+        raise InputError(f"queries and reference must have the same number of bins, got {Q.shape[1]} and {R.shape[1]}")
+    if len(R) == 0:
+        raise InputError("reference must hold at least one profile, got none")
+    w = _check_bin_width(bin_width)
+    pen = _check_penalty(extra_mass_penalty)
+    if pen == -1.0:
+        pen = w * (R.shape[1] - 1)
+    mass = _row_sums(R)
+    order = np.argsort(mass, kind="stable")
+    return _emd_nearest(Q, R, order.astype(np.int64), mass[order], w, pen)
+
+
+@njit(cache=True)
+def _row_sums(H):
+    # summed in the kernel's order, so the mass bound uses the same floats
+    out = np.zeros(H.shape[0])
+    for i in range(H.shape[0]):
+        s = 0.0
+        for k in range(H.shape[1]):
+            s += H[i, k]
+        out[i] = s
+    return out

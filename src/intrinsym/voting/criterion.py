@@ -34,9 +34,9 @@ def _count_rows(D, x, xp, eps, tol, min_width):
     for i in prange(n):
         c = 0
         for j in range(i + 1, n):
-            if D[i, j] < min_width:
-                continue
-            if _passes(rx[i], rxp[j], rx[j], rxp[i], eps, tol):
+            # (1) first: it reads two short rows and fails for nearly every
+            # pair; D[i, j] (a pass over all of D) only for the few that pass
+            if _passes(rx[i], rxp[j], rx[j], rxp[i], eps, tol) and D[i, j] >= min_width:
                 c += 1
         counts[i] = c
     return counts
@@ -50,9 +50,7 @@ def _fill_rows(D, x, xp, eps, tol, min_width, offsets, out):
     for i in prange(n):
         k = offsets[i]
         for j in range(i + 1, n):
-            if D[i, j] < min_width:
-                continue
-            if _passes(rx[i], rxp[j], rx[j], rxp[i], eps, tol):
+            if _passes(rx[i], rxp[j], rx[j], rxp[i], eps, tol) and D[i, j] >= min_width:  # as _count_rows
                 out[k, 0] = i
                 out[k, 1] = j
                 k += 1

@@ -85,21 +85,18 @@ class _WidthStratified:
     """
 
     def __init__(self, D, min_width, bins=32):
-        iu = np.triu_indices(len(D), 1)
-        w = D[iu]
-        keep = w >= min_width
-        self.i, self.j, w = iu[0][keep], iu[1][keep], w[keep]
-        if len(w) == 0:
+        lo, hi, any_pair = _width_range(D, float(min_width))
+        if not any_pair:
+            self.i = self.j = np.zeros(0, np.int64)
             self.nonempty = np.zeros(0, np.int64)
             return
-        lo, hi = float(w.min()), float(w.max())
-        # bins of equal width over [lo, hi]; a counting sort by bin (no sort by width: 4.5M pairs at n = 3,000)
-        b = np.minimum(((w - lo) * (bins / (hi - lo if hi > lo else 1.0))).astype(np.int64), bins - 1)
-        order = np.argsort(b.astype(np.uint8), kind="stable")
-        self.i, self.j = self.i[order], self.j[order]
-        counts = np.bincount(b, minlength=bins)
+        # bins of equal width over [lo, hi]: a counting sort by bin, pairs in
+        # row order within a bin (no sort by width, no triu temporaries: 4.5M pairs at n = 3,000)
+        scale = bins / (hi - lo if hi > lo else 1.0)
+        counts = _width_bin_counts(D, float(min_width), lo, scale, bins)
         self.ends = np.cumsum(counts)
         self.starts = self.ends - counts
+        self.i, self.j = _width_bin_fill(D, float(min_width), lo, scale, bins, self.starts.copy(), int(self.ends[-1]))
         self.nonempty = np.flatnonzero(counts > 0)
 
     def __call__(self, gen):
@@ -108,6 +105,52 @@ class _WidthStratified:
         b = self.nonempty[gen.integers(len(self.nonempty))]
         k = gen.integers(self.starts[b], self.ends[b])
         return (int(self.i[k]), int(self.j[k]))
+
+
+@njit(cache=True)
+def _width_range(D, min_width):
+    n = D.shape[0]
+    lo = np.inf
+    hi = -np.inf
+    for i in range(n):
+        for j in range(i + 1, n):
+            w = D[i, j]
+            if w >= min_width:
+                lo = min(lo, w)
+                hi = max(hi, w)
+    return lo, hi, hi >= lo
+
+
+@njit(cache=True, inline="always")
+def _width_bin(w, lo, scale, bins):
+    b = int((w - lo) * scale)
+    return b if b < bins else bins - 1
+
+
+@njit(cache=True)
+def _width_bin_counts(D, min_width, lo, scale, bins):
+    n = D.shape[0]
+    counts = np.zeros(bins, np.int64)
+    for i in range(n):
+        for j in range(i + 1, n):
+            if D[i, j] >= min_width:
+                counts[_width_bin(D[i, j], lo, scale, bins)] += 1
+    return counts
+
+
+@njit(cache=True)
+def _width_bin_fill(D, min_width, lo, scale, bins, next_slot, total):
+    n = D.shape[0]
+    out_i = np.empty(total, np.int64)
+    out_j = np.empty(total, np.int64)
+    for i in range(n):
+        for j in range(i + 1, n):
+            if D[i, j] >= min_width:
+                b = _width_bin(D[i, j], lo, scale, bins)
+                out_i[next_slot[b]] = i
+                out_j[next_slot[b]] = j
+                next_slot[b] += 1
+    return out_i, out_j
 
 
 @njit(cache=True, parallel=True)
@@ -122,19 +165,38 @@ def _closest_rows(C, D, min_width, k):
     partners = np.zeros((n, k), np.int64)
     ok = np.zeros((n, k), np.bool_)
     for i in prange(n):
-        dist = np.empty(n)
+        # the k first of a stable sort by distance, kept by insertion (a full sort
+        # of every row was half of the sweep's set-up at n = 3,000); entries left
+        # at inf are the rows excluded by min_width, in index order as a stable sort has them
+        best = np.full(k, np.inf)
+        idx = np.full(k, -1, np.int64)
         for j in range(n):
             if D[i, j] < min_width:
-                dist[j] = np.inf
-            else:
-                acc = 0.0
-                for t in range(b):
-                    acc += abs(C[i, t] - C[j, t])
-                dist[j] = acc
-        order = np.argsort(dist, kind="mergesort")[:k]
+                continue
+            acc = 0.0
+            for t in range(b):
+                acc += abs(C[i, t] - C[j, t])
+            if acc < best[k - 1]:
+                pos = k - 1
+                while pos > 0 and best[pos - 1] > acc:  # after equal distances: stable
+                    best[pos] = best[pos - 1]
+                    idx[pos] = idx[pos - 1]
+                    pos -= 1
+                best[pos] = acc
+                idx[pos] = j
+        filled = 0
         for t in range(k):
-            partners[i, t] = order[t]
-            ok[i, t] = np.isfinite(dist[order[t]])
+            if idx[t] >= 0:
+                filled += 1
+        j = 0
+        for t in range(filled, k):  # excluded rows, as the tail of a stable sort would list them
+            while D[i, j] >= min_width:
+                j += 1
+            idx[t] = j
+            j += 1
+        for t in range(k):
+            partners[i, t] = idx[t]
+            ok[i, t] = t < filled
     return partners, ok
 
 
@@ -329,7 +391,7 @@ def vote(D: np.ndarray, *, eps_d: float = 0.03, p_e: float = 0.00003, p_t: float
                         choices = choices[close]
                 beta = tuple(int(v) for v in choices[gen.integers(len(choices))])
                 sigma = filter_satisfying(D, first, beta, eps_d=eps_d, tol=tol)
-            codes = np.unique(np.r_[sigma[:, 0] * n + sigma[:, 1], alpha[0] * n + alpha[1], beta[0] * n + beta[1]])
+            codes = _with_codes(sigma[:, 0] * n + sigma[:, 1], (alpha[0] * n + alpha[1], beta[0] * n + beta[1]))
             sigma = np.stack([codes // n, codes % n], axis=1)
             if as_map:
                 sigma = as_partial_map(D, sigma, alpha, beta, eps_d=eps_d, tol=tol, min_agreement=map_agreement)
@@ -352,6 +414,22 @@ def vote(D: np.ndarray, *, eps_d: float = 0.03, p_e: float = 0.00003, p_t: float
                      dict(eps_d=eps_d, p_e=p_e, p_t=p_t, min_width=min_width, tol=tol, scheme=scheme,
                           max_rounds=max_rounds, alpha_sampling=alpha_sampling, fresh_alpha=fresh_alpha,
                           beta_radius=beta_radius, as_map=as_map, map_agreement=map_agreement, sweep=sweep))
+
+
+def _with_codes(codes: np.ndarray, extra) -> np.ndarray:
+    """``np.unique(np.r_[codes, extra])`` for a few ``extra`` codes.
+
+    The candidates come out of :func:`pairs_satisfying` in lexicographic
+    order, so their codes are already sorted and distinct: a few insertions
+    instead of a sort of up to 10^5 codes in every round.
+    """
+    if len(codes) > 1 and not np.all(codes[1:] > codes[:-1]):
+        return np.unique(np.r_[codes, list(extra)])
+    for c in sorted(set(extra)):
+        k = np.searchsorted(codes, c)
+        if k == len(codes) or codes[k] != c:
+            codes = np.insert(codes, k, c)
+    return codes
 
 
 def _assemble(sets, reps, codes, n, rounds, parameters) -> Voting:
