@@ -29,7 +29,7 @@ from scipy.spatial import cKDTree
 sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "src"))
 
 from intrinsym import _log  # noqa: E402
-from intrinsym.detect import DEFAULTS, scales_and_symmetries  # noqa: E402
+from intrinsym.detect import resolve_parameters, scales_and_symmetries  # noqa: E402
 from intrinsym.distances import intrinsic_distances  # noqa: E402
 from intrinsym.evaluation import iou  # noqa: E402
 from intrinsym.sampling import sample_shape  # noqa: E402
@@ -49,7 +49,7 @@ def true_sets(P, D, h, lab, kinds):
         dist, j = tree.query(image)
         ok = domain & (dist < 0.5 * h) & (j != np.arange(n))
         i, j = np.flatnonzero(ok), j[ok]
-        keep = D[i, j] >= DEFAULTS["min_width"] * h
+        keep = D[i, j] >= resolve_parameters("mesh")["min_width"] * h
         return np.unique(np.sort(np.stack([i[keep], j[keep]], axis=1), axis=1), axis=0)
 
     out = {}
@@ -86,7 +86,7 @@ def main() -> None:
     args = ap.parse_args()
     _log.set_progress(False)
     print(f"`python {' '.join(sys.argv)}`, {time.strftime('%Y-%m-%d')}\n")
-    mesh = figures_on_base_mesh(3, voxel=VOXEL)
+    mesh = figures_on_base_mesh(3, voxel=VOXEL, section=1.0, base="slab")  # the scene of results/detect_oracle.md
     gen = np.random.default_rng(args.seed)
     samples = sample_shape(mesh, 3000, rng=gen)
     D = np.asarray(intrinsic_distances(mesh, samples).matrix)
@@ -100,7 +100,7 @@ def main() -> None:
     reps = [(tuple(s[0]), tuple(s[len(s) // 2])) for s in S]
     codes = np.unique(np.concatenate([s[:, 0] * n + s[:, 1] for s in S]))
     voting = _assemble(S, reps, codes, n, 0, {})
-    _, _, scales = scales_and_symmetries(D, P, voting, dict(DEFAULTS), np.random.default_rng(args.seed), {})
+    _, _, scales = scales_and_symmetries(D, P, voting, resolve_parameters("mesh"), np.random.default_rng(args.seed), {})
     print("| scale | value | pairs by supporting set | symmetry: samples | IoU figures together | IoU figure 1, 2, 3 |")
     print("|---:|---:|---|---|---:|---|")
     together = np.flatnonzero(lab > 0)

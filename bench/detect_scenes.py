@@ -3,7 +3,7 @@
 Usage::
 
     python bench/detect_scenes.py [--seeds 0 1 2] [--mesh] [--base-depth 0.4 0.8] [--parameters paper defaults]
-                                  [--mesh-section 1.6] [--mesh-base bar] [--set alpha_sampling=sweep ...]
+                                  [--mesh-section 1.0] [--mesh-base slab] [--set alpha_sampling=sweep ...]
 
 Scenes: 2 and 3 identical mirror-symmetric figures on a base (2D, 500
 samples; with --mesh also the 3D version, 3000 samples). For each run: the
@@ -26,7 +26,7 @@ import numpy as np
 sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "src"))
 
 from intrinsym import _log  # noqa: E402
-from intrinsym.detect import DEFAULTS, PAPER, detect  # noqa: E402
+from intrinsym.detect import PAPER, detect  # noqa: E402
 from intrinsym.evaluation import best_match  # noqa: E402
 from intrinsym.shapes.generate import figure_index, figures_on_base, figures_on_base_mesh  # noqa: E402
 
@@ -66,8 +66,8 @@ def main() -> None:
     ap.add_argument("--base-depth", type=float, nargs=2, default=(0.4, 0.8), metavar=("ENDS", "MIDDLE"),
                     help="2D base depth (default 0.4 0.8, figures_on_base's)")
     ap.add_argument("--parameters", nargs="*", choices=("paper", "defaults"), default=["paper", "defaults"])
-    ap.add_argument("--mesh-section", type=float, default=1.0, help="figures_on_base_mesh(section=...)")
-    ap.add_argument("--mesh-base", choices=("slab", "bar"), default="slab", help="figures_on_base_mesh(base=...)")
+    ap.add_argument("--mesh-section", type=float, default=1.6, help="figures_on_base_mesh(section=...), default 1.6")
+    ap.add_argument("--mesh-base", choices=("slab", "bar"), default="bar", help="figures_on_base_mesh(base=...), default bar")
     add_overrides_option(ap)
     args = ap.parse_args()
     overrides = _overrides(args.set)
@@ -83,7 +83,7 @@ def main() -> None:
     met = {}
     for name, shape, k, voxel, n in scenes:
         for label in args.parameters:
-            params = PAPER if label == "paper" else {**DEFAULTS, **overrides}
+            params = PAPER if label == "paper" else dict(overrides)  # detect() fills in the defaults of the kind
             for seed in args.seeds:
                 res, g, copies = run(shape, k, seed, params, voxel, n)
                 tally = met.setdefault((name, label), [0, 0, 0])

@@ -112,13 +112,13 @@ def test_generated_scenes_ground_truth():
     # three figures of equal area, the base the rest
     counts = np.bincount(lab, minlength=4)
     assert abs(counts[1] - counts[2]) < 0.1 * counts[1] and abs(counts[2] - counts[3]) < 0.1 * counts[1]
-    m = figures_on_base_mesh(3)
+    m = figures_on_base_mesh(3, section=1.0, base="slab")
     t = m.topology()
     assert t.n_components == 1 and t.is_closed and t.is_manifold
     lab3 = figure_index(m.vertices, voxel=0.6)
     c3 = np.bincount(lab3, minlength=4)
     assert c3[1] == c3[2] == c3[3]  # identical copies, placed at whole-voxel offsets
-    flat = figures_on_base_mesh(3, section=1.6, base="bar")
+    flat = figures_on_base_mesh(3)  # section 1.6, on a bar
     t = flat.topology()
     assert t.n_components == 1 and t.is_closed and t.is_manifold
     labf = figure_index(flat.vertices, voxel=0.6)
@@ -141,9 +141,6 @@ def test_generated_mesh_options_checked(kw, pattern):
         figures_on_base_mesh(3, **kw)
 
 
-_GOAL = pytest.mark.xfail(strict=True, reason="issue 3 goal not met yet on this run (BENCHMARKS.md, Detection)")
-
-
 @functools.lru_cache(maxsize=None)
 def _scene_ious(n_figures, seed):
     from intrinsym.evaluation import best_match
@@ -160,9 +157,7 @@ _RUNS = [(k, s) for k in (2, 3) for s in (0, 1, 2)]
 
 
 # The issue's criterion, IoU >= 0.5 over samples: a symmetry covering the
-# copies together at one scale, and one per copy at a smaller scale. A run
-# marked _GOAL does not meet it yet; a strict xfail turns red the day it
-# does, so the mark must then go.
+# copies together at one scale, and one per copy at a smaller scale.
 @pytest.mark.parametrize("n_figures, seed", _RUNS)
 def test_copies_together_at_one_scale(n_figures, seed):
     group, _ = _scene_ious(n_figures, seed)
@@ -176,7 +171,7 @@ def test_each_copy_at_a_smaller_scale(n_figures, seed):
 
 
 def test_scale_clusters_from_a_sample_of_the_pairs_match_all_pairs():
-    from intrinsym.detect import DEFAULTS, _scale_clusters
+    from intrinsym.detect import _scale_clusters, resolve_parameters
 
     rng = np.random.default_rng(3)
     # three scales: profiles with their mass around bin 2, 5 or 8, and noise
@@ -184,8 +179,9 @@ def test_scale_clusters_from_a_sample_of_the_pairs_match_all_pairs():
     profiles = np.abs(rng.normal(0.0, 0.05, (300, 10)))
     profiles[np.arange(300), 2 + 3 * truth] += 1.0
     support = np.arange(300)
-    full = _scale_clusters(profiles, support, dict(DEFAULTS), np.random.default_rng(0))
-    part = _scale_clusters(profiles, support, dict(DEFAULTS, ssm_max_pairs=60), np.random.default_rng(0))
+    full = _scale_clusters(profiles, support, resolve_parameters("region2d", ssm_max_pairs=0), np.random.default_rng(0))
+    part = _scale_clusters(profiles, support, resolve_parameters("region2d", ssm_max_pairs=60),
+                           np.random.default_rng(0))
     for labels in (full, part):  # the same three scales, whatever their numbering
         assert len(np.unique(labels)) == 3
         assert all(len(np.unique(labels[truth == t])) == 1 for t in range(3))
@@ -200,6 +196,16 @@ def test_a_second_idp_width_adds_its_own_scales(scene):
         return sorted((round(s.scale, 9), len(s.pairs)) for s in res.scales)
     assert key(both) == sorted(key(wide) + key(local))
     np.testing.assert_array_equal(both.scale_labels, wide.scale_labels)  # the result's labels are sigma_b's
+
+
+def test_an_affinity_with_no_links_is_one_symmetry():
+    from intrinsym.detect import _cluster, _cluster_nested
+
+    zero = np.zeros((6, 6))
+    np.testing.assert_array_equal(_cluster(zero.copy(), 10, np.random.default_rng(0), 0.99), np.zeros(6))
+    np.testing.assert_array_equal(_cluster_nested(zero.copy(), 10, np.random.default_rng(0), 0.99, 3), np.zeros(6))
+    # without the quality rule, ZP's own answer: every isolated point a cluster of its own
+    assert len(np.unique(_cluster(zero.copy(), 10, np.random.default_rng(0)))) == 6
 
 
 def test_nested_splits_part_what_one_split_joins():
@@ -241,15 +247,40 @@ def test_paper_flag_and_overrides(tmp_path, capsys):
     assert got["sigma_b"] == 0.3  # an explicit flag wins over --paper
     assert got["scm_coverage"] == PAPER["scm_coverage"] != DEFAULTS["scm_coverage"]
     assert got["ssm_affinity"] == "local" and got["translation_bound"] is True
+    # every value of the paper's reading, also those without a flag
+    for name in ("alpha_sampling", "fresh_alpha", "as_map", "beta_radius", "p_e", "ssm_max_pairs"):
+        assert got[name] == PAPER[name], name
     assert main(["demo", "--out", str(tmp_path / "d"), "-n", "200", "-q", "--ssm-affinity", "global",
-                 "--no-translation-bound", "--split-quality", "0", "--split-levels", "1"]) == 0
+                 "--no-translation-bound", "--split-quality", "0", "--split-levels", "1",
+                 "--alpha-sampling", "width-stratified", "--sigma-b-local", "0.2", "--ssm-max-pairs", "100",
+                 "--scale-min-share", "0.05"]) == 0
     got = json.loads((tmp_path / "d" / "result.json").read_text())["parameters"]
     assert got["ssm_affinity"] == "global" and got["translation_bound"] is False
     assert got["symmetry_split_quality"] == 0 and got["scm_coverage"] == DEFAULTS["scm_coverage"]
     assert got["symmetry_split_levels"] == 1
+    assert got["alpha_sampling"] == "width-stratified" and got["sigma_b_local"] == 0.2
+    assert got["ssm_max_pairs"] == 100 and got["scale_min_share"] == 0.05
     code = main(["demo", "--out", str(tmp_path / "e"), "--split-quality", "2"])
     err = capsys.readouterr().err
     assert code == 2 and "symmetry_split_quality" in err and len(err.strip().splitlines()) == 1
+
+
+def test_parameters_resolve_by_kind_of_shape():
+    from intrinsym.detect import DEFAULTS, KIND_DEFAULTS, PAPER, resolve_parameters
+
+    for kind in ("region2d", "mesh"):
+        p = resolve_parameters(kind)
+        assert all(p[name] == value for name, value in KIND_DEFAULTS[kind].items())
+        assert all(p[name] == DEFAULTS[name] for name in DEFAULTS if name not in KIND_DEFAULTS[kind])
+        # None asks for the kind's value; an explicit value wins; the paper's reading is the same everywhere
+        assert resolve_parameters(kind, alpha_sampling=None)["alpha_sampling"] == KIND_DEFAULTS[kind]["alpha_sampling"]
+        assert resolve_parameters(kind, sigma_b_local=0.3)["sigma_b_local"] == 0.3
+        assert resolve_parameters(kind, **PAPER) == PAPER
+        # None is a value of its own for these (no fraction of N, any beta)
+        assert resolve_parameters(kind, p_t=None, beta_radius=None)["beta_radius"] is None
+    assert resolve_parameters("region2d")["alpha_sampling"] != resolve_parameters("mesh")["alpha_sampling"]
+    with pytest.raises(InputError, match="unknown parameter"):
+        resolve_parameters("mesh", sigma=0.1)
 
 
 @functools.lru_cache(maxsize=None)
@@ -267,6 +298,5 @@ def test_3d_copies_together_at_one_scale():
     assert _scene3d_ious(0)[0] >= 0.5
 
 
-@_GOAL
 def test_3d_each_copy_at_a_smaller_scale():
     assert min(_scene3d_ious(0)[1]) >= 0.5

@@ -51,6 +51,7 @@ def _float(text: str) -> float:
 
 def _detection_options(p: argparse.ArgumentParser) -> None:
     from .detect import DEFAULTS as D
+    from .detect import KIND_DEFAULTS
 
     p.add_argument("--samples", "-n", type=_positive_int, default=None, metavar="N",
                    help="samples (default 500 for 2D, 3000 for 3D, as in the paper)")
@@ -64,14 +65,28 @@ def _detection_options(p: argparse.ArgumentParser) -> None:
                    help=f"keep a voted set above p_e*N pairs (default: above {D['set_pairs_per_sample']}*n pairs)")
     g.add_argument("--p-t", type=_float, default=S,
                    help="stop voting at p_t*N pairs (default: --pairs-per-sample instead)")
+    K2, K3 = KIND_DEFAULTS["region2d"], KIND_DEFAULTS["mesh"]
     g.add_argument("--pairs-per-sample", type=_float, default=S,
-                   help="without --p-t, stop voting at this many pairs per sample (default 4 in 2D, 2 in 3D)")
+                   help=f"without --p-t, stop voting at this many pairs per sample (default "
+                        f"{K2['pairs_per_sample']:g} in 2D, {K3['pairs_per_sample']:g} in 3D)")
+    g.add_argument("--alpha-sampling", choices=("uniform", "width-stratified", "signature", "sweep"), default=S,
+                   help=f"how voting draws alpha (default {K2['alpha_sampling']} in 2D, {K3['alpha_sampling']} "
+                        "in 3D; uniform: the paper's)")
     g.add_argument("--min-width", type=_float, default=S,
                    help=f"near-identity guard, in sample spacings (default {D['min_width']})")
     g.add_argument("--tol", type=_float, default=S,
                    help=f"absolute tolerance floor of (1), in sample spacings (default {D['tol']})")
     g.add_argument("--bins", type=_positive_int, default=S, dest="n_bins", help=f"IDP bins l (default {D['n_bins']})")
     g.add_argument("--sigma-b", type=_float, default=S, help=f"IDP weight width (default {D['sigma_b']})")
+    g.add_argument("--sigma-b-local", type=_float, default=S,
+                   help=f"a second IDP width whose scales are returned too, 0 = off (default "
+                        f"{K2['sigma_b_local']:g} in 2D, {K3['sigma_b_local']:g} in 3D)")
+    g.add_argument("--ssm-max-pairs", type=_positive_int, default=S,
+                   help=f"SSM over at most this many pairs, the rest by nearest profile, 0 = all "
+                        f"(default {D['ssm_max_pairs']})")
+    g.add_argument("--scale-min-share", type=_float, default=S,
+                   help=f"set scale clusters below this share of the pairs aside and cluster the rest again, "
+                        f"0 = off (default {K2['scale_min_share']:g} in 2D, {K3['scale_min_share']:g} in 3D)")
     g.add_argument("--ssm-affinity", choices=("local", "local-sets", "global"), default=S,
                    help=f"SSM kernel width: ZP local scaling, local scaling outside each pair's own voted set, "
                         f"or one global width (default {D['ssm_affinity']})")
@@ -104,18 +119,19 @@ def _largest_blob_option(p: argparse.ArgumentParser) -> None:
 
 
 #: the detector parameters the command line sets (flags named after them)
-_FLAG_PARAMETERS = ("eps_d", "p_e", "p_t", "pairs_per_sample", "min_width", "tol", "n_bins", "sigma_b",
-                    "ssm_affinity", "scm_sigma", "scm_coverage", "symmetry_split_quality", "symmetry_split_levels",
-                    "translation_bound")
+_FLAG_PARAMETERS = ("eps_d", "p_e", "p_t", "pairs_per_sample", "alpha_sampling", "min_width", "tol", "n_bins",
+                    "sigma_b", "sigma_b_local", "ssm_affinity", "ssm_max_pairs", "scale_min_share", "scm_sigma",
+                    "scm_coverage", "symmetry_split_quality", "symmetry_split_levels", "translation_bound")
 
 
 def _run_detection(shape, args, folder: Path) -> int:
-    from .detect import DEFAULTS, PAPER, detect
+    from .detect import PAPER, detect
     from .outputs import write_result
 
     _check_seed(args.seed)
-    base = PAPER if args.paper else DEFAULTS
-    params = {name: getattr(args, name, base[name]) for name in _FLAG_PARAMETERS}
+    # every value of the paper's reading (not only those with a flag), then the flags given
+    params = dict(PAPER) if args.paper else {}
+    params.update({name: getattr(args, name) for name in _FLAG_PARAMETERS if hasattr(args, name)})
     if args.method != "auto" and shape.kind != "mesh":
         raise InputError(f"--method {args.method} applies to meshes; this is a 2D region")
     result = detect(shape, n_samples=args.samples, rng=args.seed, distance_method=args.method,

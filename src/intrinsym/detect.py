@@ -13,12 +13,12 @@ from .results import DetectionResult, Scale, Symmetry
 
 #: Defaults. The paper's values (Sec. 4-7) where they are marked "paper"; the
 #: others were changed by measurement on the generated scenes (two and three
-#: figures on a base, 500 samples, seeds 0-2; ``python bench/detect_scenes.py``,
-#: figures in BENCHMARKS.md): with every paper value the best IoU with the
-#: figures together is <= 0.32 and with any one figure <= 0.36; with these
-#: defaults the figures together come out in every run, each figure in about
-#: half (work in progress, see README). Figures marked "box scene" were
-#: measured on the earlier scene of constant-width boxes on a rectangular base.
+#: figures on a base, 500 samples in 2D, 3,000 in 3D;
+#: ``python bench/detect_scenes.py``, figures in BENCHMARKS.md): with every
+#: paper value the best IoU with the figures together is <= 0.32 and with any
+#: one figure <= 0.36. ``None`` marks a value that depends on the kind of
+#: shape (:data:`KIND_DEFAULTS`). Figures marked "box scene" were measured on
+#: the earlier scene of constant-width boxes on a rectangular base.
 DEFAULTS = dict(
     eps_d=0.03,          # paper (Sec. 7)
     # Sampling makes a point's mirror image up to h/2 from the nearest sample, so
@@ -40,7 +40,7 @@ DEFAULTS = dict(
     # is 0.11%); pairs per sample is what stays steady there (3.5-4.6 in 2D,
     # about 1.9 in 3D), and N grows as n^2, so a fixed fraction explodes in 3D.
     p_t=None,
-    pairs_per_sample=None,  # None: 4 in 2D, 2 in 3D (Table 1: 3.5-4.6 and about 1.9)
+    pairs_per_sample=None,  # per kind (Table 1: 3.5-4.6 in 2D, about 1.9 in 3D)
     min_width=3.0,       # near-identity guard, in h (not in the paper)
     # voting (Sec. 4): the paper draws alpha uniformly; uniform draws almost
     # never hit a figure's short pairs. "signature" (half of the draws: x' among
@@ -51,8 +51,8 @@ DEFAULTS = dict(
     # each one's distinct twins over [0, L] and [0, L/4]) put every 3D figure's
     # own symmetry pairs into Phi in three of three runs at 4 pairs per sample
     # (the outer figures' mirror pairs: 0-58 of about 300 with "signature"),
-    # but lost in 2D (each figure 19/28 scene runs against 25/28).
-    alpha_sampling="signature",
+    # but lost in 2D (each figure 19/28 scene runs against 25/28): per kind.
+    alpha_sampling=None,
     fresh_alpha=True,    # alpha among pairs not yet in Phi
     beta_radius=(2.0, 6.0),  # beta within 2-6 h of alpha (pair-to-pair distance)
     # A set whose pairs reach the rest of the shape through one bottleneck (a
@@ -80,11 +80,14 @@ DEFAULTS = dict(
     ssm_affinity="local-sets",
     ssm_neighbours=7,
     # 0: the SSM over all of Phi (paper). N > 0: over a random N of its pairs,
-    # the others by nearest profile (an option; see _scale_clusters).
-    ssm_max_pairs=0,
+    # the others by nearest profile (see _scale_clusters). 3D scene, three
+    # seeds: the same IoUs (within 0.05) at 3,000 of about 9,000 pairs as at
+    # 4,500, SSM stage 9-11 s -> 2.2-2.7 s. 2D runs (about 2,000 pairs at 500
+    # samples) are not touched.
+    ssm_max_pairs=3000,
     # 0: off. A second IDP width: the scales of both are returned together
-    # (profiles and scale_labels in the result are sigma_b's).
-    sigma_b_local=0.0,
+    # (profiles and scale_labels in the result are sigma_b's). Per kind.
+    sigma_b_local=None,
     scm_sigma=0.1,       # paper 0.01: nearly all-zero SCM (NOTES.md); 0.1 measured better
     # A representative enters the SCM of a scale when more than this share of
     # its set lies in the scale cluster (paper 0.9). The scale clusters split
@@ -103,8 +106,8 @@ DEFAULTS = dict(
     k_max_scales=10,
     # 0 = off. Setting aside tiny scale clusters and reclustering the rest (0.05)
     # removed the two-scale collapse but did not raise the mean copy IoU over six
-    # runs (box scene: 0.32 vs 0.34): kept as an option.
-    scale_min_share=0.0,
+    # runs (box scene: 0.32 vs 0.34). Per kind.
+    scale_min_share=None,
     # A scale's points become several symmetries only when the best split
     # (k >= 2) reaches this rotation quality; otherwise they form one (not in
     # the paper: ZP's search starts at k = 2 and cut the figures-together
@@ -125,10 +128,50 @@ DEFAULTS = dict(
     max_rounds=20000,
 )
 
-#: The paper's literal reading, for comparison: ``detect(shape, **PAPER)``.
-PAPER = dict(DEFAULTS, tol=0.0, p_e=0.00003, p_t=0.001, alpha_sampling="uniform", fresh_alpha=False,
-             beta_radius=None, as_map=False, sigma_b=0.2, ssm_affinity="local", scm_sigma=0.01, scm_coverage=0.9,
+#: The values marked ``None`` in :data:`DEFAULTS`, by kind of shape.
+#:
+#: 2D (500 samples): proposals by distance signature, 4 pairs per sample, one
+#: IDP width. Each figure at a smaller scale in 25 of 28 scene runs (seeds
+#: 0-13); the 3D values below lose there (the sweep: 19/28) or only add time
+#: (a second width and tiny-scale reclustering: 25/28, 2.1-3.1 s end to end
+#: against the 3 s goal).
+#:
+#: 3D (3,000 samples): the sweep at 3 pairs per sample, a second IDP width
+#: 0.2 and tiny scale clusters (< 5% of the pairs) set aside. On the 3D scene
+#: (flattened figures on a bar, BENCHMARKS.md) the figures together and each
+#: figure come out in 3 of 3 seeds (each figure 0.58-0.73); the 2D values give
+#: each figure in none. Each of the three changes alone: the sweep with one
+#: width 0/3 (one figure's symmetry lost in the figures-together scale), with
+#: two widths 2/3.
+KIND_DEFAULTS = {
+    "region2d": dict(alpha_sampling="signature", pairs_per_sample=4.0, sigma_b_local=0.0, scale_min_share=0.0),
+    "mesh": dict(alpha_sampling="sweep", pairs_per_sample=3.0, sigma_b_local=0.2, scale_min_share=0.05),
+}
+
+#: The paper's literal reading, for comparison: ``detect(shape, **PAPER)``
+#: (the same for every kind of shape).
+PAPER = dict(DEFAULTS, tol=0.0, p_e=0.00003, p_t=0.001, pairs_per_sample=4.0, alpha_sampling="uniform",
+             fresh_alpha=False, beta_radius=None, as_map=False, sigma_b=0.2, ssm_affinity="local",
+             ssm_max_pairs=0, sigma_b_local=0.0, scale_min_share=0.0, scm_sigma=0.01, scm_coverage=0.9,
              symmetry_split_quality=0.0, symmetry_split_levels=1)
+
+
+def resolve_parameters(kind: str, **parameters) -> dict:
+    """The parameters :func:`detect` runs with on a shape of this kind.
+
+    :data:`DEFAULTS`, the kind's :data:`KIND_DEFAULTS` where a value is
+    ``None``, then ``parameters`` (a ``None`` there also means the kind's
+    default). Unknown names are an :class:`InputError`.
+    """
+    unknown = sorted(set(parameters) - set(DEFAULTS))
+    if unknown:
+        raise InputError(f"unknown parameter(s) {', '.join(unknown)}; expected some of {', '.join(DEFAULTS)}")
+    per_kind = KIND_DEFAULTS.get(kind, KIND_DEFAULTS["mesh"])
+    p = {**DEFAULTS, **{k: v for k, v in parameters.items() if v is not None or k in ("p_e", "p_t", "beta_radius")}}
+    for name, value in per_kind.items():
+        if p[name] is None:
+            p[name] = value
+    return p
 
 
 def _check_parameters(p: dict) -> None:
@@ -194,7 +237,8 @@ def _cluster(affinity: np.ndarray, k_max: int, gen, split_quality: float | None 
     # finite, non-negative and symmetric by construction (no scan needed)
     res = self_tuning_spectral_clustering(affinity, k_max=min(k_max, m - 1), rng=gen, overwrite_affinity=True,
                                           check_affinity=False)
-    if split_quality is not None and max(res.qualities.values()) < split_quality:
+    # no qualities: every point isolated (an all-zero affinity), no split to weigh
+    if split_quality is not None and max(res.qualities.values(), default=0.0) < split_quality:
         return np.zeros(m, np.int64)
     return res.labels
 
@@ -343,24 +387,27 @@ def detect(shape, *, n_samples: int | None = None, rng=None, distance_method: st
         ``detect(shape, **PAPER)`` is the paper's literal reading.
 
     Defaults that differ from the paper, each measured (see the comments at
-    :data:`DEFAULTS` and BENCHMARKS.md): ``tol`` 0.5 h (paper 0);
-    ``p_e``/``p_t`` as pairs per sample (0.025 n per set; 4 n in 2D, 2 n in
-    3D) instead of fractions of N; ``min_width`` 3 h (no guard in the paper);
-    alpha drawn by distance signature or width (paper: uniform), near beta,
-    among unexplained pairs; voted sets reduced to their consistent one-to-one
-    core; ``sigma_b`` 0.5 (0.2); local scaling outside each pair's own set;
-    ``scm_sigma`` 0.1 (0.01); ``scm_coverage`` 0.3 (0.9); one symmetry per
-    scale unless a split reaches rotation quality 0.99 (ZP: always k >= 2),
-    and each symmetry split again on its own, up to 3 levels (ZP: one).
+    :data:`DEFAULTS`, :data:`KIND_DEFAULTS` and BENCHMARKS.md): ``tol``
+    0.5 h (paper 0); ``p_e``/``p_t`` as pairs per sample (0.025 n per set;
+    4 n in 2D, 3 n in 3D) instead of fractions of N; ``min_width`` 3 h (no
+    guard in the paper); alpha drawn by distance signature or width in 2D,
+    by a farthest-point sweep of each point's distance-histogram twins in 3D
+    (paper: uniform), near beta, among unexplained pairs; voted sets reduced
+    to their consistent one-to-one core; ``sigma_b`` 0.5 (0.2), in 3D with a
+    second width 0.2 whose scales are returned too; local scaling outside
+    each pair's own set; the SSM of at most 3,000 pairs, the rest by nearest
+    profile; in 3D scale clusters under 5% of the pairs set aside and the
+    rest clustered again; ``scm_sigma`` 0.1 (0.01); ``scm_coverage`` 0.3
+    (0.9); one symmetry per scale unless a split reaches rotation quality
+    0.99 (ZP: always k >= 2), and each symmetry split again on its own, up
+    to 3 levels (ZP: one). :func:`resolve_parameters` gives the values a
+    shape gets.
     """
     from .distances import intrinsic_distances
     from .sampling import sample_shape
     from .voting import vote
 
-    unknown = sorted(set(parameters) - set(DEFAULTS))
-    if unknown:
-        raise InputError(f"unknown parameter(s) {', '.join(unknown)}; expected some of {', '.join(DEFAULTS)}")
-    p = {**DEFAULTS, **parameters}
+    p = resolve_parameters(shape.kind, **parameters)
     _check_parameters(p)
     gen = as_generator(rng)
     n = n_samples if n_samples is not None else (3000 if shape.kind == "mesh" else 500)
@@ -373,8 +420,7 @@ def detect(shape, *, n_samples: int | None = None, rng=None, distance_method: st
     h = samples.spacing
     t = time.perf_counter()
     N = n * (n - 1) / 2
-    per_sample = p["pairs_per_sample"] or (2.0 if shape.kind == "mesh" else 4.0)
-    p_t = p["p_t"] if p["p_t"] is not None else min(1.0, per_sample * n / N)
+    p_t = p["p_t"] if p["p_t"] is not None else min(1.0, p["pairs_per_sample"] * n / N)
     p_e = p["p_e"] if p["p_e"] is not None else min(1.0, p["set_pairs_per_sample"] * n / N)
     voting = vote(D, eps_d=p["eps_d"], p_e=p_e, p_t=p_t, min_width=p["min_width"] * h,
                   tol=p["tol"] * h, max_rounds=p["max_rounds"], alpha_sampling=p["alpha_sampling"],

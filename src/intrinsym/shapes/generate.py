@@ -38,8 +38,8 @@ def _box(P, lo, hi):
 
 
 def figures_on_base_mesh(n_figures: int = 3, spacing: float = 24.0, voxel: float = 0.6, *,
-                         section: float = 1.0, base: str = "slab"):
-    """A 3D version of :func:`figures_on_base`: figures of tapered tubes on a slab.
+                         section: float = 1.6, base: str = "bar"):
+    """A 3D version of :func:`figures_on_base`: figures of tapered, flattened tubes on a bar.
 
     The surface is the zero level set of a signed distance (union of an
     arched slab and, per figure, tapered capsules for the leg, torso and two
@@ -49,12 +49,15 @@ def figures_on_base_mesh(n_figures: int = 3, spacing: float = 24.0, voxel: float
     translation, and each figure is mirror-symmetric about its own plane
     x = x0. Returns a :class:`~intrinsym.shapes.Mesh` (closed, genus 0).
 
-    Two options under measurement (BENCHMARKS.md, Detection): ``section`` > 1
-    flattens the figures front to back by that factor, so that no part is a
-    surface of revolution (a round tube has a partial isometry for every
-    rotation about its axis); ``base="bar"`` replaces the slab, whose flat
-    faces have a partial isometry for every translation of a patch, by a bar
-    of arched thickness (0.5-0.8 radius) and flattened section.
+    The figures are flattened front to back by ``section`` (1.6), so that no
+    part is a surface of revolution: a round tube has a partial isometry for
+    every rotation about its axis. They stand on a bar of arched thickness
+    (0.5-0.8 radius) and flattened section; the earlier base, a slab
+    (``base="slab"``), has flat faces with a partial isometry for every
+    translation of a patch. Both are genuine partial symmetries that the
+    ground truth (the figures) does not count; with ``section=1.0,
+    base="slab"`` (the scene up to 2026-12-13) they took 44-55% of the
+    voted pairs (BENCHMARKS.md, Detection).
     """
     if base not in ("slab", "bar"):
         raise ValueError(f"base must be 'slab' or 'bar', got {base!r}")
@@ -104,7 +107,7 @@ def figures_on_base_mesh(n_figures: int = 3, spacing: float = 24.0, voxel: float
     # marching cubes would emit zero-area triangles
     verts, faces, _, _ = marching_cubes(sdf, level=1e-3 * voxel, spacing=(voxel, voxel, voxel))
     verts = verts + np.array([xs[0], ys[0], zs[0]])
-    options = "" if (section == 1.0 and base == "slab") else f", section={section}, base={base!r}"
+    options = "" if (section == 1.6 and base == "bar") else f", section={section}, base={base!r}"
     return Mesh.from_arrays(verts, faces.astype(np.int64),
                             source=f"figures_on_base_mesh(n_figures={n_figures}{options})")
 
