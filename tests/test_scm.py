@@ -1,6 +1,7 @@
 """The translation upper bound and the SCM (paper, Sec. 6)."""
 
 import numpy as np
+import pytest
 
 from intrinsym.symmetries import translation_bounds
 
@@ -51,3 +52,39 @@ def test_strided_translation_bound_stays_close_to_the_full_one():
     assert ok.mean() > 0.9
     rel = np.abs(strided[ok] - full[ok]) / np.maximum(full[ok], 1e-12)
     assert np.median(rel) < 0.1 and not np.allclose(strided[ok], full[ok])
+
+
+def _bounds_by_definition(D, X, nbr, stride):
+    # eq. (2)'s RMS over mutually closest points of X and X + t, t = x_b - x_a, straight from the definition
+    m, k = nbr.shape
+    out = np.full((m, k), np.inf)
+
+    def nearest(p, t):
+        cands = [p] + list(nbr[p])
+        d = [float(np.sum(((X[q] - X[p]) - t) ** 2)) for q in cands]
+        c = int(np.argmin(d))
+        return cands[c], d[c]
+
+    for a in range(m):
+        for kk, b in enumerate(nbr[a]):
+            t = X[b] - X[a]
+            devs = []
+            for p in range(0, m, stride):
+                best, _ = nearest(p, t)
+                back, bd = nearest(best, -t)
+                if back == p and bd <= 0.25 * float(t @ t):
+                    devs.append(D[a, p] - D[b, best])
+            if devs:
+                out[a, kk] = np.sqrt(np.mean(np.square(devs)))
+    return out
+
+
+@pytest.mark.parametrize("dim", [2, 3])
+def test_translation_bounds_follow_their_definition(dim):
+    rng = np.random.default_rng(dim)
+    X = rng.uniform(0, 6, (90, dim))
+    D = np.linalg.norm(X[:, None] - X[None], axis=2) * (1 + 0.1 * X[:, None, 0] * X[None, :, 0] / 36)
+    for max_points in (1000, 30):
+        nbr, bound = translation_bounds(D, X, knn=5, max_points=max_points)
+        np.testing.assert_allclose(bound, _bounds_by_definition(D, X, nbr, -(-90 // max_points)), rtol=1e-12,
+                                   atol=1e-12)

@@ -238,3 +238,27 @@ def test_adding_codes_is_np_unique(codes, extra, presorted):
 
     arr = np.unique(codes) if presorted else np.array(codes, np.int64)
     np.testing.assert_array_equal(_with_codes(arr.astype(np.int64), extra), np.unique(np.r_[codes, extra]))
+
+
+def _peel_by_definition(A, rho):
+    # remove the lowest-index pair of smallest degree among those left until each agrees with rho of the rest
+    alive = np.ones(len(A), bool)
+    while alive.sum() > 1:
+        idx = np.flatnonzero(alive)
+        deg = A[np.ix_(idx, idx)].sum(axis=1)
+        k = int(np.argmin(deg))
+        if deg[k] >= rho * (len(idx) - 1):
+            break
+        alive[idx[k]] = False
+    return alive
+
+
+@given(st.integers(0, 2**31 - 1), st.integers(0, 60), st.floats(0.05, 1.0), st.sampled_from([0.5, 0.9, 1.0]))
+@settings(max_examples=60, deadline=None)
+def test_peel_follows_its_definition(seed, m, density, rho):
+    from intrinsym.voting.criterion import _peel
+
+    rng = np.random.default_rng(seed)
+    A = np.triu(rng.random((m, m)) < density, 1)
+    A = A | A.T
+    np.testing.assert_array_equal(_peel(A, rho), _peel_by_definition(A, rho))

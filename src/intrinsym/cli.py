@@ -83,7 +83,7 @@ def _detection_options(p: argparse.ArgumentParser) -> None:
                         f"{K2['sigma_b_local']:g} in 2D, {K3['sigma_b_local']:g} in 3D)")
     g.add_argument("--ssm-max-pairs", type=_positive_int, default=S,
                    help=f"SSM over at most this many pairs, the rest by nearest profile, 0 = all "
-                        f"(default {D['ssm_max_pairs']})")
+                        f"(default {K2['ssm_max_pairs']} in 2D, {K3['ssm_max_pairs']} in 3D)")
     g.add_argument("--scale-min-share", type=_float, default=S,
                    help=f"set scale clusters below this share of the pairs aside and cluster the rest again, "
                         f"0 = off (default {K2['scale_min_share']:g} in 2D, {K3['scale_min_share']:g} in 3D)")

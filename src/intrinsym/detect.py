@@ -80,11 +80,12 @@ DEFAULTS = dict(
     ssm_affinity="local-sets",
     ssm_neighbours=7,
     # 0: the SSM over all of Phi (paper). N > 0: over a random N of its pairs,
-    # the others by nearest profile (see _scale_clusters). 3D scene, three
-    # seeds: the same IoUs (within 0.05) at 3,000 of about 9,000 pairs as at
-    # 4,500, SSM stage 9-11 s -> 2.2-2.7 s. 2D runs (about 2,000 pairs at 500
-    # samples) are not touched.
-    ssm_max_pairs=3000,
+    # the others by nearest profile (see _scale_clusters). 3D scene (about
+    # 9,000 pairs), seeds 0, 1, 2, 5: the same IoUs within 0.04 at 2,000,
+    # 3,000 and 4,500 pairs; SSM stage 9-11 s (4,500) -> 2.2-2.7 s (3,000);
+    # on TOSCA centaur0 4.0 s (3,000) -> 2.0 s (2,000). Per kind: 2D runs have
+    # about 2,000 pairs at 500 samples, and cost 0.5 s with all of them.
+    ssm_max_pairs=None,
     # 0: off. A second IDP width: the scales of both are returned together
     # (profiles and scale_labels in the result are sigma_b's). Per kind.
     sigma_b_local=None,
@@ -144,8 +145,10 @@ DEFAULTS = dict(
 #: width 0/3 (one figure's symmetry lost in the figures-together scale), with
 #: two widths 2/3.
 KIND_DEFAULTS = {
-    "region2d": dict(alpha_sampling="signature", pairs_per_sample=4.0, sigma_b_local=0.0, scale_min_share=0.0),
-    "mesh": dict(alpha_sampling="sweep", pairs_per_sample=3.0, sigma_b_local=0.2, scale_min_share=0.05),
+    "region2d": dict(alpha_sampling="signature", pairs_per_sample=4.0, sigma_b_local=0.0, scale_min_share=0.0,
+                     ssm_max_pairs=0),
+    "mesh": dict(alpha_sampling="sweep", pairs_per_sample=3.0, sigma_b_local=0.2, scale_min_share=0.05,
+                 ssm_max_pairs=2000),
 }
 
 #: The paper's literal reading, for comparison: ``detect(shape, **PAPER)``
@@ -395,9 +398,9 @@ def detect(shape, *, n_samples: int | None = None, rng=None, distance_method: st
     (paper: uniform), near beta, among unexplained pairs; voted sets reduced
     to their consistent one-to-one core; ``sigma_b`` 0.5 (0.2), in 3D with a
     second width 0.2 whose scales are returned too; local scaling outside
-    each pair's own set; the SSM of at most 3,000 pairs, the rest by nearest
-    profile; in 3D scale clusters under 5% of the pairs set aside and the
-    rest clustered again; ``scm_sigma`` 0.1 (0.01); ``scm_coverage`` 0.3
+    each pair's own set; in 3D the SSM of at most 2,000 pairs, the rest by
+    nearest profile, and scale clusters under 5% of the pairs set aside and
+    the rest clustered again; ``scm_sigma`` 0.1 (0.01); ``scm_coverage`` 0.3
     (0.9); one symmetry per scale unless a split reaches rotation quality
     0.99 (ZP: always k >= 2), and each symmetry split again on its own, up
     to 3 levels (ZP: one). :func:`resolve_parameters` gives the values a

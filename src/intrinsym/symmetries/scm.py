@@ -55,41 +55,50 @@ class SymmetryCorrespondence:
 
 
 @njit(cache=True, inline="always")
-def _nearest_among(X, nbr, p, t, sign):
-    """The point nearest to x_p + sign * t among p and its neighbours, and its squared distance."""
-    best = -1
-    bd = np.inf
-    for c in range(-1, nbr.shape[1]):
-        q = p if c < 0 else nbr[p, c]
-        dd = 0.0
-        for r in range(X.shape[1]):
-            v = X[q, r] - X[p, r] - sign * t[r]
-            dd += v * v
-        if dd < bd:
-            bd = dd
-            best = q
-    return best, bd
+def _nearest_offset(O, cand, p, t, sign, dd):
+    """Among p and its neighbours (``cand[p]``, p first), the point nearest to x_p + sign * t.
+
+    ``O[r, p, c] = X[cand[p, c], r] - X[p, r]``: the offsets are computed
+    once, stored coordinate by coordinate so the candidates' distances
+    vectorise; the first of equal distances wins. Returns it and its squared
+    distance.
+    """
+    dim, _, kc = O.shape
+    for c in range(kc):
+        dd[c] = 0.0
+    for r in range(dim):
+        tr = sign * t[r]
+        for c in range(kc):
+            v = O[r, p, c] - tr
+            dd[c] += v * v
+    best = 0
+    for c in range(1, kc):
+        if dd[c] < dd[best]:
+            best = c
+    return cand[p, best], dd[best]
 
 
 @njit(cache=True, parallel=True)
-def _translation_bounds(D, X, nbr, stride):
-    m, k = nbr.shape
-    out = np.full((m, k), np.inf)
+def _translation_bounds(D, X, O, cand, stride):
+    m, kc = cand.shape
+    out = np.full((m, kc - 1), np.inf)
     for a in prange(m):
-        for kk in range(k):
-            b = nbr[a, kk]
+        dd = np.empty(kc)
+        for kk in range(kc - 1):
+            b = cand[a, kk + 1]
             if b == a:
                 continue
             t = X[b] - X[a]
+            tt = t @ t
             total = 0.0
             count = 0
             for p in range(0, m, stride):
-                best, _ = _nearest_among(X, nbr, p, t, 1.0)
+                best, _ = _nearest_offset(O, cand, p, t, 1.0, dd)
                 # mutual: p must be the nearest to x_best - t among best and its neighbours
-                back, bd = _nearest_among(X, nbr, best, t, -1.0)
+                back, bd = _nearest_offset(O, cand, best, t, -1.0, dd)
                 # mutual, and the image lands near a sample (within half the
                 # translation): far-off "closest points" are no correspondence
-                if back != p or bd > 0.25 * (t @ t):
+                if back != p or bd > 0.25 * tt:
                     continue
                 # how far f (a -> b, p -> f(p)) is from an isometry: |d(a, p) - d(f(a), f(p))|
                 dev = D[a, p] - D[b, best]
@@ -101,7 +110,7 @@ def _translation_bounds(D, X, nbr, stride):
 
 
 def translation_bounds(D_local: np.ndarray, X: np.ndarray, knn: int,
-                       max_points: int = 256) -> tuple[np.ndarray, np.ndarray]:
+                       max_points: int = 128) -> tuple[np.ndarray, np.ndarray]:
     """Upper bounds D_t for each point and its ``knn`` Euclidean neighbours.
 
     Parameters
@@ -111,8 +120,10 @@ def translation_bounds(D_local: np.ndarray, X: np.ndarray, knn: int,
     knn : neighbours per point.
     max_points : the RMS of eq. (2) runs over every ``ceil(m / max_points)``-th
         point's correspondence only: the cost is otherwise m^2 knn^2 per scale
-        (6.2 s of a 26 s run on the 3D scene, 3,000 samples), and an RMS over
-        a few hundred correspondences is already steady.
+        (6.2 s of a 26 s run on the 3D scene, 3,000 samples). 128 and 256
+        gave the same IoUs on the 3D scene (seeds 0, 1, 2, 5; one figure
+        0.63 -> 0.65) at half the cost (TOSCA centaur0: SCM stage 9.6 s ->
+        7.1 s, 22 scales).
 
     Returns
     -------
@@ -121,9 +132,12 @@ def translation_bounds(D_local: np.ndarray, X: np.ndarray, knn: int,
     """
     m = len(X)
     k = min(knn, m - 1)
+    X = np.ascontiguousarray(X, np.float64)
     nbr = cKDTree(X).query(X, k=k + 1)[1][:, 1:].astype(np.int64)
     stride = max(1, -(-m // max_points))
-    bound = _translation_bounds(np.ascontiguousarray(D_local), np.ascontiguousarray(X, np.float64), nbr, stride)
+    cand = np.ascontiguousarray(np.concatenate([np.arange(m)[:, None], nbr], axis=1))
+    offsets = np.ascontiguousarray(np.transpose(X[cand] - X[:, None, :], (2, 0, 1)))
+    bound = _translation_bounds(np.ascontiguousarray(D_local), X, offsets, cand, stride)
     return nbr, bound
 
 

@@ -156,27 +156,48 @@ def _consistency(D, pairs, eps, tol):
 
 @njit(cache=True)
 def _peel(A, rho):
-    """Remove the least consistent pair until every pair agrees with rho of the rest."""
+    """Remove the least consistent pair until every pair agrees with rho of the rest.
+
+    The least consistent is the lowest index among the smallest degrees. One
+    pass per removal over the pairs still in updates the degrees and finds
+    the next one; the first degrees are counted branch-free (the counting was
+    nearly all of the time when few pairs go).
+    """
     m = A.shape[0]
     alive = np.ones(m, np.bool_)
+    if m <= 1:
+        return alive
     degree = np.zeros(m, np.int64)
     for a in range(m):
+        c = 0
         for b in range(m):
-            if A[a, b]:
-                degree[a] += 1
+            c += A[a, b]
+        degree[a] = c
+    live = np.arange(m)  # the pairs still in, in increasing order
     left = m
+    worst = 0
+    for a in range(1, m):
+        if degree[a] < degree[worst]:
+            worst = a
     while left > 1:
-        worst = -1
-        for a in range(m):
-            if alive[a] and (worst < 0 or degree[a] < degree[worst]):
-                worst = a
         if degree[worst] >= rho * (left - 1):
             break
         alive[worst] = False
-        left -= 1
-        for b in range(m):
-            if alive[b] and A[worst, b]:  # A is symmetric: read the row, not the column
+        row = A[worst]  # A is symmetric: read the row, not the column
+        nxt = -1
+        w = 0
+        for s in range(left):
+            b = live[s]
+            if b == worst:
+                continue
+            if row[b]:
                 degree[b] -= 1
+            live[w] = b
+            w += 1
+            if nxt < 0 or degree[b] < degree[nxt]:
+                nxt = b
+        left -= 1
+        worst = nxt
     return alive
 
 
