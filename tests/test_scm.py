@@ -88,3 +88,48 @@ def test_translation_bounds_follow_their_definition(dim):
         nbr, bound = translation_bounds(D, X, knn=5, max_points=max_points)
         np.testing.assert_allclose(bound, _bounds_by_definition(D, X, nbr, -(-90 // max_points)), rtol=1e-12,
                                    atol=1e-12)
+
+
+def _mirror_voting():
+    # a 2D grid, mirrored about x = 5.5: one exact voted set, and one set of the same pairs shifted by one column
+    from intrinsym.voting.vote import _assemble
+
+    xs = np.arange(12.0)
+    X = np.stack(np.meshgrid(xs, np.arange(4.0)), -1).reshape(-1, 2)
+    D = np.linalg.norm(X[:, None] - X[None], axis=2)
+    index = {tuple(p): k for k, p in enumerate(X)}
+    mirror = np.array(sorted({tuple(sorted((k, index[(11.0 - x, y)]))) for k, (x, y) in enumerate(X) if x != 11.0 - x}))
+    off = np.array(sorted({tuple(sorted((k, index[(min(12.0 - x, 11.0), y)]))) for k, (x, y) in enumerate(X)
+                           if x != min(12.0 - x, 11.0)}))
+    n = len(X)
+    codes = np.union1d(mirror[:, 0] * n + mirror[:, 1], off[:, 0] * n + off[:, 1])
+    voting = _assemble([mirror, off], [(tuple(mirror[0]), tuple(mirror[5])), (tuple(off[0]), tuple(off[5]))],
+                       codes, n, 2, {})
+    return D, X, voting, mirror, off
+
+
+def test_set_deviations_are_eq2_rms_and_zero_for_an_isometry():
+    from intrinsym.symmetries import set_deviations
+    from intrinsym.voting import criterion_deviation
+
+    D, X, voting, mirror, off = _mirror_voting()
+    got = set_deviations(D, voting)
+    assert got[0] == pytest.approx(0.0, abs=1e-12)
+    a, b = tuple(off[0]), tuple(off[5])
+    want = np.sqrt(np.mean(np.maximum(criterion_deviation(D, a, off), criterion_deviation(D, b, off)) ** 2))
+    assert got[1] == pytest.approx(want, rel=1e-12) and want > 0.1
+
+
+def test_scm_with_precomputed_set_deviations_is_the_same():
+    from intrinsym.symmetries import set_deviations, symmetry_correspondence
+
+    D, X, voting, mirror, _ = _mirror_voting()
+    members = np.arange(len(voting.pairs))
+    plain = symmetry_correspondence(D, X, voting, members, sigma=0.1, coverage=0.3)
+    given_dev = symmetry_correspondence(D, X, voting, members, sigma=0.1, coverage=0.3,
+                                        set_deviation=set_deviations(D, voting))
+    np.testing.assert_array_equal(plain.affinity, given_dev.affinity)
+    np.testing.assert_array_equal(plain.dissimilarity, given_dev.dissimilarity)
+    # the exact mirror's pairs are the most similar entries: C = 1
+    local = {p: k for k, p in enumerate(plain.points)}
+    assert all(plain.affinity[local[i], local[j]] == 1.0 for i, j in mirror)

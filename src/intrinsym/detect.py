@@ -330,7 +330,7 @@ def _scale_clusters(profiles: np.ndarray, support: np.ndarray, p: dict, gen) -> 
 def scales_and_symmetries(D, positions, voting, p, gen, timings):
     """Sec. 5 and 6 on arrays: profiles, SSM, scale clusters, then an SCM per scale."""
     from .scales.idp import intrinsic_distance_profiles
-    from .symmetries import symmetry_correspondence
+    from .symmetries import set_deviations, symmetry_correspondence
 
     L = float(D.max())
     t = time.perf_counter()
@@ -347,12 +347,13 @@ def scales_and_symmetries(D, positions, voting, p, gen, timings):
     timings["ssm"] = time.perf_counter() - t
     t = time.perf_counter()
     widths = D[voting.pairs[:, 0], voting.pairs[:, 1]]
+    deviation = set_deviations(D, voting)  # the same for every scale
     scales = []
     for members in found:
         scm = symmetry_correspondence(D, positions, voting, members, sigma=p["scm_sigma"],
                                       coverage=p["scm_coverage"], knn=p["scm_knn"],
                                       translation_bound=p["translation_bound"],
-                                      s_max_samples=p["scm_smax_samples"], rng=gen)
+                                      s_max_samples=p["scm_smax_samples"], rng=gen, set_deviation=deviation)
         labels = _cluster_nested(scm.affinity, p["k_max_symmetries"], gen, p["symmetry_split_quality"],
                                  p["symmetry_split_levels"])
         pairs = voting.pairs[members]

@@ -161,10 +161,26 @@ def far_translation_bounds(D_local: np.ndarray, X: np.ndarray, pairs: np.ndarray
     return out
 
 
+def set_deviations(D: np.ndarray, voting) -> np.ndarray:
+    """Eq. (2)'s D_f of every voted set: how far its map f^{alpha,beta} is from an isometry.
+
+    The RMS over the set's pairs pi of delta(pi) = max(delta(alpha, pi),
+    delta(beta, pi)) (:func:`~intrinsym.voting.criterion_deviation`).
+    Returns (n_sets,) float64.
+    """
+    out = np.empty(voting.n_sets)
+    for s in range(voting.n_sets):
+        sigma_pairs = voting.pairs[voting.set_members[voting.set_ptr[s]:voting.set_ptr[s + 1]]]
+        alpha, beta = voting.representatives[s]
+        dev = np.maximum(criterion_deviation(D, alpha, sigma_pairs), criterion_deviation(D, beta, sigma_pairs))
+        out[s] = float(np.sqrt(np.mean(dev**2)))
+    return out
+
+
 def symmetry_correspondence(D: np.ndarray, positions: np.ndarray, voting, scale_members: np.ndarray, *,
                             sigma: float = 0.01, coverage: float = 0.9, knn: int = 12,
                             translation_bound: bool = True, s_max_samples: int = 0,
-                            rng=None) -> SymmetryCorrespondence:
+                            rng=None, set_deviation=None) -> SymmetryCorrespondence:
     """The SCM of the scale cluster made of the pairs ``voting.pairs[scale_members]``.
 
     Parameters
@@ -183,6 +199,8 @@ def symmetry_correspondence(D: np.ndarray, positions: np.ndarray, voting, scale_
         bound (:func:`far_translation_bounds`) and S_max is taken over them too
         (0: neighbours only).
     rng : Generator for those random pairs.
+    set_deviation : :func:`set_deviations` of ``voting``, when the caller
+        builds the SCM of several scales (it does not depend on the scale).
     """
     in_scale = np.zeros(len(voting.pairs), bool)
     in_scale[scale_members] = True
@@ -192,14 +210,14 @@ def symmetry_correspondence(D: np.ndarray, positions: np.ndarray, voting, scale_
     local[points] = np.arange(m)
     S = np.full((m, m), np.inf)
     used = 0
+    if set_deviation is None:
+        set_deviation = set_deviations(D, voting)
     for s in range(voting.n_sets):
         members = voting.set_members[voting.set_ptr[s]:voting.set_ptr[s + 1]]
         if in_scale[members].mean() <= coverage:
             continue
         sigma_pairs = voting.pairs[members]
-        alpha, beta = voting.representatives[s]
-        dev = np.maximum(criterion_deviation(D, alpha, sigma_pairs), criterion_deviation(D, beta, sigma_pairs))
-        d_f = float(np.sqrt(np.mean(dev**2)))
+        d_f = float(set_deviation[s])
         li, lj = local[sigma_pairs[:, 0]], local[sigma_pairs[:, 1]]
         ok = (li >= 0) & (lj >= 0)
         np.minimum.at(S, (li[ok], lj[ok]), d_f)
