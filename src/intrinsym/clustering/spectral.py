@@ -751,6 +751,22 @@ def _cost(z):
     return total
 
 
+@njit(cache=True, inline="always")
+def _row_factors(pt, i, j, a, b, c, d, f1, f2, mx, sq):
+    """``f1 = a P_i + b P_j``, ``f2 = c P_i + d P_j`` row by row (``pt`` = P transposed); zero ``mx``, ``sq``.
+
+    ``a * p + (-b) * q`` is ``a * p - b * q`` exactly, so the callers' signs
+    go into the coefficients.
+    """
+    for r in range(pt.shape[1]):
+        pi = pt[i, r]
+        pj = pt[j, r]
+        f1[r] = a * pi + b * pj
+        f2[r] = c * pi + d * pj
+        mx[r] = 0.0
+        sq[r] = 0.0
+
+
 @njit(cache=True)
 def _coord_grad(pt, sd, zt, i, j, c, s, ai, aj, mx, mcol, sq, az):
     """``dJ/dtheta_d`` for the Givens angle ``d`` on columns ``(i, j)``.
@@ -768,15 +784,9 @@ def _coord_grad(pt, sd, zt, i, j, c, s, ai, aj, mx, mcol, sq, az):
     k = 10, n = 1,500). ``ai`` .. ``az``: (n,) workspace.
     """
     k, n = zt.shape
-    for r in range(n):
-        pi = pt[i, r]
-        pj = pt[j, r]
-        ai[r] = -s * pi - c * pj
-        aj[r] = c * pi - s * pj
-        mx[r] = 0.0
-        mcol[r] = 0
-        sq[r] = 0.0
-        az[r] = 0.0
+    _row_factors(pt, i, j, -s, -c, c, -s, ai, aj, mx, sq)
+    mcol[:] = 0
+    az[:] = 0.0
     for col in range(k):
         si = sd[i, col]
         sj = sd[j, col]
@@ -806,13 +816,7 @@ def _trial_cost(pt, sd, zt, i, j, dc, ds, di, dj, mx, sq):
     factors in ``di``, ``dj``.
     """
     k, n = zt.shape
-    for r in range(n):
-        pi = pt[i, r]
-        pj = pt[j, r]
-        di[r] = dc * pi - ds * pj
-        dj[r] = ds * pi + dc * pj
-        mx[r] = 0.0
-        sq[r] = 0.0
+    _row_factors(pt, i, j, dc, -ds, ds, dc, di, dj, mx, sq)
     for col in range(k):
         si = sd[i, col]
         sj = sd[j, col]
