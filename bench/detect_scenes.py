@@ -67,7 +67,8 @@ def main() -> None:
                     help="2D base depth (default 0.4 0.8, figures_on_base's)")
     ap.add_argument("--parameters", nargs="*", choices=("paper", "defaults"), default=["paper", "defaults"])
     ap.add_argument("--mesh-section", type=float, default=1.6, help="figures_on_base_mesh(section=...), default 1.6")
-    ap.add_argument("--mesh-base", choices=("slab", "bar"), default="bar", help="figures_on_base_mesh(base=...), default bar")
+    ap.add_argument("--mesh-base", choices=("slab", "bar"), default="bar",
+                    help="figures_on_base_mesh(base=...), default bar")
     add_overrides_option(ap)
     args = ap.parse_args()
     overrides = _overrides(args.set)

@@ -260,9 +260,14 @@ def test_paper_flag_and_overrides(tmp_path, capsys):
     assert got["symmetry_split_levels"] == 1
     assert got["alpha_sampling"] == "width-stratified" and got["sigma_b_local"] == 0.2
     assert got["ssm_max_pairs"] == 100 and got["scale_min_share"] == 0.05
-    code = main(["demo", "--out", str(tmp_path / "e"), "--split-quality", "2"])
-    err = capsys.readouterr().err
-    assert code == 2 and "symmetry_split_quality" in err and len(err.strip().splitlines()) == 1
+    bad = ((["--split-quality", "2"], "symmetry_split_quality"), (["--ssm-max-pairs", "-3"], "ssm_max_pairs"),
+           (["--sigma-b-local", "-1"], "sigma_b_local"), (["--scale-min-share", "1.5"], "scale_min_share"))
+    for flags, name in bad:
+        capsys.readouterr()
+        code = main(["demo", "--out", str(tmp_path / "e"), *flags])
+        err = capsys.readouterr().err
+        assert code == 2 and name in err and len(err.strip().splitlines()) == 1, flags
+        assert not (tmp_path / "e").exists()
 
 
 def test_parameters_resolve_by_kind_of_shape():

@@ -132,18 +132,19 @@ DEFAULTS = dict(
 #: The values marked ``None`` in :data:`DEFAULTS`, by kind of shape.
 #:
 #: 2D (500 samples): proposals by distance signature, 4 pairs per sample, one
-#: IDP width. Each figure at a smaller scale in 25 of 28 scene runs (seeds
-#: 0-13); the 3D values below lose there (the sweep: 19/28) or only add time
-#: (a second width and tiny-scale reclustering: 25/28, 2.1-3.1 s end to end
-#: against the 3 s goal).
+#: IDP width, the SSM of all pairs. Each figure at a smaller scale in 25 of 28
+#: scene runs (seeds 0-13); the 3D values lose there (the sweep: 19/28) or
+#: only add time (a second width and tiny-scale reclustering: 25/28, up to
+#: 3.1 s end to end against the 3 s goal).
 #:
 #: 3D (3,000 samples): the sweep at 3 pairs per sample, a second IDP width
-#: 0.2 and tiny scale clusters (< 5% of the pairs) set aside. On the 3D scene
-#: (flattened figures on a bar, BENCHMARKS.md) the figures together and each
-#: figure come out in 3 of 3 seeds (each figure 0.58-0.73); the 2D values give
-#: each figure in none. Each of the three changes alone: the sweep with one
-#: width 0/3 (one figure's symmetry lost in the figures-together scale), with
-#: two widths 2/3.
+#: 0.2, tiny scale clusters (< 5% of the pairs) set aside, the SSM of a random
+#: 2,000 pairs. On the 3D scene (flattened figures on a bar, BENCHMARKS.md)
+#: the figures together in 6 of 6 seeds and each figure in 5 of 6 (0.58-0.74;
+#: seed 5: 0.61/0.55/0.40); the 2D values found each figure in none of the
+#: earlier scene's runs. On seeds 0-2 each piece was needed: the sweep with
+#: one width 0/3 (the middle figure's symmetry stays in the figures-together
+#: scale), with two widths 2/3, with tiny clusters set aside 3/3.
 KIND_DEFAULTS = {
     "region2d": dict(alpha_sampling="signature", pairs_per_sample=4.0, sigma_b_local=0.0, scale_min_share=0.0,
                      ssm_max_pairs=0),
