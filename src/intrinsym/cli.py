@@ -136,7 +136,7 @@ def _run_detection(shape, args, folder: Path) -> int:
         raise InputError(f"--method {args.method} applies to meshes; this is a 2D region")
     result = detect(shape, n_samples=args.samples, rng=args.seed, distance_method=args.method,
                     workers=args.workers, cache=not args.no_cache, **params)
-    write_result(result, folder)
+    write_result(result, folder, shape=shape)
     if not args.quiet:
         print(summary(result, folder))
     return 0

@@ -1,5 +1,7 @@
-"""Stage 7 of the pipeline: outputs (result.json, result.npz)."""
+"""Stage 7 of the pipeline: outputs (result.json, result.npz, labels on the whole shape, coloured meshes)."""
 
-from .result_json import FORMAT, result_arrays, result_to_json, write_result
+from .labels import ShapeLabels, sample_labels, shape_labels
+from .result_json import FORMAT, result_arrays, result_to_json, write_result, write_scale_meshes
 
-__all__ = ["FORMAT", "result_arrays", "result_to_json", "write_result"]
+__all__ = ["FORMAT", "ShapeLabels", "result_arrays", "result_to_json", "sample_labels", "shape_labels",
+           "write_result", "write_scale_meshes"]

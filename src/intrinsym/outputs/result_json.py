@@ -81,20 +81,65 @@ def result_arrays(result) -> dict:
     return out
 
 
-def write_result(result, folder: str | os.PathLike) -> Path:
+def label_arrays(labels) -> dict:
+    """The result.npz arrays of :class:`~intrinsym.outputs.labels.ShapeLabels`."""
+    out = {f"{labels.element}_nearest_sample": labels.nearest_sample, f"{labels.element}_labels": labels.labels}
+    if labels.element == "pixel":
+        out.update(pixel_grid_origin=np.asarray(labels.grid_origin), pixel_grid_step=np.asarray(labels.grid_step),
+                   pixel_grid_shape=np.asarray(labels.grid_shape))
+    return out
+
+
+def write_scale_meshes(mesh, result, labels, folder: Path) -> list[Path]:
+    """One binary PLY per scale: per-vertex colour and the symmetry label (``label``, int32)."""
+    import trimesh
+
+    from .colors import label_colors
+
+    folder.mkdir(parents=True, exist_ok=True)
+    paths = []
+    for k, scale in enumerate(result.scales):
+        lab = labels.labels[k]
+        colors = label_colors(lab, [sym.void for sym in scale.symmetries])
+        tm = trimesh.Trimesh(np.asarray(mesh.vertices), np.asarray(mesh.faces), process=False,
+                             vertex_colors=np.column_stack([colors, np.full(len(lab), 255, np.uint8)]))
+        tm.vertex_attributes["label"] = lab.astype(np.int32)
+        path = folder / f"scale_{k:02d}.ply"
+        path.write_bytes(tm.export(file_type="ply"))
+        paths.append(path)
+    return paths
+
+
+def write_result(result, folder: str | os.PathLike, shape=None) -> Path:
     """Write ``folder/result.json`` and ``folder/result.npz`` atomically.
 
-    Both files are written into a temporary folder beside ``folder`` and
+    With ``shape`` (the Mesh or Region2D the result came from), result.npz
+    also holds the symmetries on every vertex or pixel
+    (:func:`~intrinsym.outputs.labels.shape_labels`), and for a mesh
+    ``folder/meshes/scale_KK.ply`` holds each scale coloured by symmetry.
+    Everything is written into a temporary folder beside ``folder`` and
     moved into place, so ``folder`` holds either a complete result or none.
     """
     folder = Path(folder)
     folder.parent.mkdir(parents=True, exist_ok=True)
     tmp = Path(tempfile.mkdtemp(prefix=f".{folder.name}.", dir=folder.parent))
     try:
+        arrays = result_arrays(result)
+        names = ["result.npz"]
+        if shape is not None:
+            from .labels import shape_labels
+
+            labels = shape_labels(shape, result)
+            arrays.update(label_arrays(labels))
+            if shape.kind == "mesh":
+                write_scale_meshes(shape, result, labels, tmp / "meshes")
+                names.insert(0, "meshes")
         (tmp / "result.json").write_text(json.dumps(result_to_json(result), indent=1))
-        np.savez_compressed(tmp / "result.npz", **result_arrays(result))
+        np.savez_compressed(tmp / "result.npz", **arrays)
         folder.mkdir(exist_ok=True)
-        for name in ("result.npz", "result.json"):  # json last: its presence marks completion
+        for name in names + ["result.json"]:  # json last: its presence marks completion
+            if (folder / name).is_dir():
+                shutil.rmtree(folder / name)
             os.replace(tmp / name, folder / name)
     finally:
         shutil.rmtree(tmp, ignore_errors=True)

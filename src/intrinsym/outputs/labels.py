@@ -1,0 +1,168 @@
+"""Symmetry labels on the whole shape: every mesh vertex, every pixel inside a region.
+
+The detector labels its samples (Sec. 6: each symmetry is a set of
+samples). Each vertex (3D) or pixel (2D) takes the label of its nearest
+sample in *intrinsic* terms: a multi-source Dijkstra over the mesh's edges
+(3D) or over the 8-connected grid of pixels inside the region (2D), the
+samples joined to it by straight segments inside their face or pixel. A
+Euclidean nearest sample would be wrong where two parts of the shape come
+close without touching (a hand resting on a hip, two legs of a silhouette):
+the straight segment leaves the shape and the label jumps across. The graph
+distance overestimates the geodesic (at most 8% on the 8-connected grid, by
+the edge lengths' spread on a mesh), which moves the cell borders between
+samples by a fraction of a sample spacing, never across a gap.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+import scipy.sparse as sp
+from scipy.sparse.csgraph import dijkstra
+
+__all__ = ["ShapeLabels", "sample_labels", "shape_labels"]
+
+#: Label of an element whose nearest sample is in no symmetry of the scale.
+NOT_IN_SCALE = -1
+#: Label of a grid pixel outside the region (2D rasters only).
+OUTSIDE = -2
+
+
+@dataclass(frozen=True, eq=False)
+class ShapeLabels:
+    """Each scale's symmetries on every element of the shape.
+
+    Attributes
+    ----------
+    element : ``"vertex"`` (meshes) or ``"pixel"`` (regions).
+    nearest_sample : (E,) int64, the intrinsically nearest sample of each
+        element, -1 where no sample reaches it (a vertex of a mesh component
+        without samples; a pixel outside the region). Pixels are the raster
+        flattened row by row.
+    labels : (n_scales, E) int32: the index of the element's symmetry in
+        ``result.scales[s].symmetries``, :data:`NOT_IN_SCALE` or, for pixels,
+        :data:`OUTSIDE`.
+    grid_origin, grid_step, grid_shape : pixels only: pixel (row r, column c)
+        is centred at ``grid_origin + (c, r) * grid_step``.
+    """
+
+    element: str
+    nearest_sample: np.ndarray
+    labels: np.ndarray
+    grid_origin: tuple | None = None
+    grid_step: float | None = None
+    grid_shape: tuple | None = None
+
+    def raster(self, scale: int) -> np.ndarray:
+        """The labels of one scale as a (rows, columns) image (pixels only)."""
+        if self.element != "pixel":
+            raise ValueError("raster() is for 2D regions; mesh labels are per vertex")
+        return self.labels[scale].reshape(self.grid_shape)
+
+
+def sample_labels(result) -> np.ndarray:
+    """(n_scales, n_samples) int32: each sample's symmetry index per scale (-1: in none)."""
+    n = len(result.samples.positions)
+    out = np.full((len(result.scales), n), NOT_IN_SCALE, np.int32)
+    for s, scale in enumerate(result.scales):
+        for k, sym in enumerate(scale.symmetries):
+            out[s, sym.samples] = k
+    return out
+
+
+def _nearest_by_dijkstra(n_nodes: int, rows, cols, weights, sources: np.ndarray) -> np.ndarray:
+    graph = sp.coo_matrix((weights, (rows, cols)), shape=(n_nodes, n_nodes)).tocsr()
+    _, _, nearest = dijkstra(graph, directed=False, indices=sources, min_only=True, return_predecessors=True)
+    return nearest
+
+
+def _mesh_nearest_sample(mesh, samples) -> np.ndarray:
+    V, F = np.asarray(mesh.vertices, np.float64), np.asarray(mesh.faces, np.int64)
+    edges = np.unique(np.sort(np.concatenate([F[:, [0, 1]], F[:, [1, 2]], F[:, [2, 0]]]), axis=1), axis=0)
+    n_v, n_s = len(V), len(samples.positions)
+    # sample s is node n_v + s, joined to its face's corners by straight segments in the face
+    s_nodes = np.repeat(n_v + np.arange(n_s), 3)
+    corners = F[np.asarray(samples.face)].ravel()
+    P = np.asarray(samples.positions, np.float64)
+    rows = np.concatenate([edges[:, 0], s_nodes])
+    cols = np.concatenate([edges[:, 1], corners])
+    w = np.concatenate([np.linalg.norm(V[edges[:, 0]] - V[edges[:, 1]], axis=1),
+                        np.linalg.norm(np.repeat(P, 3, axis=0) - V[corners], axis=1)])
+    # csgraph treats a stored 0 as no edge: coincident points get a tiny positive length
+    w = np.maximum(w, 1e-12 * max(float(np.ptp(V, axis=0).max()), 1.0))
+    nearest = _nearest_by_dijkstra(n_v + n_s, rows, cols, w, n_v + np.arange(n_s))
+    nearest = nearest[:n_v].astype(np.int64)
+    return np.where(nearest >= 0, nearest - n_v, -1)
+
+
+def _grid(region, step):
+    x0, y0, x1, y1 = region.bbox
+    if step is None:
+        # image regions: the image's own pixels (centres at whole coordinates); polygons: 400 across
+        step = 1.0 if region.pixel_count is not None else max(x1 - x0, y1 - y0) / 400.0
+    ox, oy = np.floor(x0 / step) * step, np.floor(y0 / step) * step
+    cols = int(np.ceil((x1 - ox) / step)) + 1
+    rows = int(np.ceil((y1 - oy) / step)) + 1
+    return (float(ox), float(oy)), float(step), (rows, cols)
+
+
+def _region_nearest_sample(region, samples, step):
+    origin, step, (rows, cols) = _grid(region, step)
+    cx, cy = np.meshgrid(origin[0] + step * np.arange(cols), origin[1] + step * np.arange(rows))
+    inside = region.contains(np.stack([cx.ravel(), cy.ravel()], axis=1))
+    node = np.full(rows * cols, -1, np.int64)
+    node[inside] = np.arange(int(inside.sum()))
+    grid_node = node.reshape(rows, cols)
+    r_list, c_list, w_list = [], [], []
+    for dr, dc in ((0, 1), (1, 0), (1, 1), (1, -1)):  # 8-connected, each edge once
+        a = grid_node[0:rows - dr, max(0, -dc):cols - max(0, dc)]
+        b = grid_node[dr:rows, max(0, dc):cols - max(0, -dc)]
+        ok = (a >= 0) & (b >= 0)
+        r_list.append(a[ok])
+        c_list.append(b[ok])
+        w_list.append(np.full(int(ok.sum()), step * np.hypot(dr, dc)))
+    n_in, P = int(inside.sum()), np.asarray(samples.positions, np.float64)
+    # each sample joins the inside pixels among the 2 x 2 whose centres surround it
+    c0 = np.floor((P[:, 0] - origin[0]) / step).astype(np.int64)
+    r0 = np.floor((P[:, 1] - origin[1]) / step).astype(np.int64)
+    for dr in (0, 1):
+        for dc in (0, 1):
+            rr, cc = np.clip(r0 + dr, 0, rows - 1), np.clip(c0 + dc, 0, cols - 1)
+            nd = grid_node[rr, cc]
+            ok = nd >= 0
+            centre = np.stack([origin[0] + step * cc, origin[1] + step * rr], axis=1)
+            r_list.append(n_in + np.flatnonzero(ok))
+            c_list.append(nd[ok])
+            w_list.append(np.maximum(np.linalg.norm(P[ok] - centre[ok], axis=1), 1e-12 * step))
+    n_s = len(P)
+    nearest = _nearest_by_dijkstra(n_in + n_s, np.concatenate(r_list), np.concatenate(c_list),
+                                   np.concatenate(w_list), n_in + np.arange(n_s))
+    out = np.full(rows * cols, -1, np.int64)
+    reached = nearest[:n_in] >= 0
+    out[np.flatnonzero(inside)[reached]] = nearest[:n_in][reached] - n_in
+    return out, origin, step, (rows, cols)
+
+
+def shape_labels(shape, result, *, grid_step: float | None = None) -> ShapeLabels:
+    """Transfer each scale's symmetries from the samples to the whole shape.
+
+    Parameters
+    ----------
+    shape : the Mesh or Region2D the result was computed on.
+    result : its :class:`~intrinsym.results.DetectionResult`.
+    grid_step : 2D only: pixel size in the region's coordinates (default:
+        1 for regions traced from images, so the labels are the image's
+        own pixels; 1/400 of the larger bounding-box side otherwise).
+    """
+    per_sample = sample_labels(result)
+    if shape.kind == "mesh":
+        nearest = _mesh_nearest_sample(shape, result.samples)
+        fill, extra = NOT_IN_SCALE, {}  # vertices no sample reaches (another component) are in no symmetry
+    else:
+        nearest, origin, step, grid = _region_nearest_sample(shape, result.samples, grid_step)
+        fill, extra = OUTSIDE, dict(grid_origin=origin, grid_step=step, grid_shape=grid)
+    labels = np.full((len(result.scales), len(nearest)), fill, np.int32)
+    reached = nearest >= 0
+    labels[:, reached] = per_sample[:, nearest[reached]]
+    return ShapeLabels("vertex" if shape.kind == "mesh" else "pixel", nearest, labels, **extra)

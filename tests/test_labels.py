@@ -1,0 +1,145 @@
+"""Symmetry labels carried from the samples to every vertex and pixel (intrinsic nearest sample)."""
+
+from __future__ import annotations
+
+from types import SimpleNamespace
+
+import numpy as np
+import pytest
+
+from intrinsym import Mesh, Region2D
+from intrinsym.outputs.labels import NOT_IN_SCALE, OUTSIDE, sample_labels, shape_labels
+
+
+def _result(positions, scales, face=None):
+    """The parts of a DetectionResult the labels read: samples and each scale's symmetries."""
+    syms = [SimpleNamespace(symmetries=tuple(SimpleNamespace(samples=np.asarray(s)) for s in scale))
+            for scale in scales]
+    return SimpleNamespace(samples=SimpleNamespace(positions=np.asarray(positions, float),
+                                                   face=None if face is None else np.asarray(face)),
+                           scales=tuple(syms))
+
+
+def test_sample_labels_index_the_symmetries_of_each_scale():
+    res = _result(np.zeros((5, 2)), [[[0, 1], [3]], [[4]]])
+    np.testing.assert_array_equal(sample_labels(res), [[0, 0, NOT_IN_SCALE, 1, NOT_IN_SCALE],
+                                                       [NOT_IN_SCALE] * 4 + [0]])
+
+
+def test_pixels_take_the_intrinsically_nearest_sample_not_the_one_across_a_gap():
+    # a U: two prongs 0.2 apart, joined at the bottom; sample 1 (right prong) is the Euclidean
+    # nearest to the left prong's inner edge, sample 0 (left prong, far above) the intrinsic one
+    u = Region2D.from_polygon([(0, 0), (2.2, 0), (2.2, 10), (1.2, 10), (1.2, 1), (1.0, 1), (1.0, 10), (0, 10)])
+    res = _result([(0.5, 9.0), (1.7, 5.0)], [[[0], [1]]])
+    lab = shape_labels(u, res, grid_step=0.05)
+    ox, oy = lab.grid_origin
+    def at(x, y):
+        return lab.raster(0)[int(round((y - oy) / lab.grid_step)), int(round((x - ox) / lab.grid_step))]
+    assert at(0.95, 5.0) == 0 and at(1.25, 5.0) == 1
+    assert at(1.1, 5.0) == OUTSIDE  # the gap
+    # grid centres on the boundary count as inside (the region is closed): a little over area / step^2
+    assert u.area / 0.05**2 <= (lab.raster(0) != OUTSIDE).sum() <= 1.1 * u.area / 0.05**2
+    # every inside pixel of the left prong's upper part is sample 0's
+    assert np.all(lab.raster(0)[int((3 - oy) / 0.05):int((9.9 - oy) / 0.05), 2:int((0.95 - ox) / 0.05)] == 0)
+
+
+def _grid_mesh(n, z=0.0, x0=0.0):
+    xs = np.linspace(0, 1, n)
+    X, Y = np.meshgrid(xs + x0, xs)
+    V = np.stack([X.ravel(), Y.ravel(), np.full(n * n, z)], axis=1)
+    idx = np.arange(n * n).reshape(n, n)
+    a, b, c, d = idx[:-1, :-1].ravel(), idx[:-1, 1:].ravel(), idx[1:, :-1].ravel(), idx[1:, 1:].ravel()
+    return V, np.concatenate([np.stack([a, b, d], 1), np.stack([a, d, c], 1)])
+
+
+def _inside_face(V, F, f):
+    return V[F[f]].mean(axis=0)
+
+
+def test_vertices_take_the_nearest_sample_on_their_own_sheet():
+    # two parallel sheets 0.1 apart, not connected: sheet 2's sample is the Euclidean nearest to part
+    # of sheet 1, but no vertex of sheet 1 may take it
+    V1, F1 = _grid_mesh(12)
+    V2, F2 = _grid_mesh(12, z=0.1)
+    mesh = Mesh.from_arrays(np.vstack([V1, V2]), np.vstack([F1, F2 + len(V1)]))
+    f_a, f_b = 5, len(F1) + len(F1) - 5
+    P = [_inside_face(mesh.vertices, mesh.faces, f) for f in (f_a, f_b)]
+    res = _result(P, [[[0], [1]]], face=[f_a, f_b])
+    lab = shape_labels(mesh, res)
+    np.testing.assert_array_equal(lab.labels[0, :len(V1)], 0)
+    np.testing.assert_array_equal(lab.labels[0, len(V1):], 1)
+
+
+def test_on_a_flat_mesh_the_graph_nearest_sample_is_nearly_the_euclidean_one():
+    V, F = _grid_mesh(30)
+    mesh = Mesh.from_arrays(V, F)
+    rng = np.random.default_rng(0)
+    faces = rng.choice(len(F), 25, replace=False)
+    P = np.array([_inside_face(V, F, f) for f in faces])
+    res = _result(P, [[list(range(25))]], face=faces)
+    lab = shape_labels(mesh, res)
+    d = np.linalg.norm(V[:, None] - P[None], axis=2)
+    # graph paths overestimate: a vertex may take a sample a little farther than its Euclidean nearest
+    # (cell borders shift), never by more than an edge or two (edges 1/29; samples about 0.2 apart)
+    excess = d[np.arange(len(V)), lab.nearest_sample] - d.min(axis=1)
+    assert excess.max() < 2.0 / 29 and (excess == 0).mean() > 0.8
+    np.testing.assert_array_equal(lab.labels[0], 0)
+    # a vertex of a component no sample lies on is in no symmetry
+    V2, F2 = _grid_mesh(4, z=3.0)
+    lone = Mesh.from_arrays(np.vstack([V, V2]), np.vstack([F, F2 + len(V)]))
+    lab2 = shape_labels(lone, res)
+    assert np.all(lab2.nearest_sample[len(V):] == -1) and np.all(lab2.labels[0, len(V):] == NOT_IN_SCALE)
+
+
+def test_raster_is_for_regions_only():
+    V, F = _grid_mesh(5)
+    lab = shape_labels(Mesh.from_arrays(V, F), _result([_inside_face(V, F, 0)], [[[0]]], face=[0]))
+    with pytest.raises(ValueError, match="2D regions"):
+        lab.raster(0)
+
+
+def test_written_result_keeps_labels_and_coloured_meshes_that_load_back(tmp_path):
+    import trimesh
+
+    from intrinsym.detect import detect
+    from intrinsym.outputs import write_result
+    from intrinsym.outputs.colors import REST, VOID, label_colors
+    from intrinsym.shapes.generate import figures_on_base_mesh
+
+    mesh = figures_on_base_mesh(2, voxel=1.0)
+    res = detect(mesh, n_samples=400, rng=0, cache=False)
+    write_result(res, tmp_path / "out", shape=mesh)
+    arrays = np.load(tmp_path / "out" / "result.npz")
+    labels = arrays["vertex_labels"]
+    assert labels.shape == (len(res.scales), len(mesh.vertices))
+    np.testing.assert_array_equal(labels, shape_labels(mesh, res).labels)
+    for k, scale in enumerate(res.scales):
+        ply = trimesh.load(tmp_path / "out" / "meshes" / f"scale_{k:02d}.ply", process=False)
+        np.testing.assert_allclose(ply.vertices, mesh.vertices, atol=1e-6)
+        got = np.asarray(ply.metadata["_ply_raw"]["vertex"]["data"]["label"]).ravel()
+        np.testing.assert_array_equal(got, labels[k])
+        colors = np.asarray(ply.visual.vertex_colors)[:, :3]
+        np.testing.assert_array_equal(colors, label_colors(labels[k], [s.void for s in scale.symmetries]))
+        # as many distinct symmetry colours as non-void symmetries that own a vertex
+        owned = {int(v) for v in np.unique(labels[k]) if v >= 0 and not scale.symmetries[v].void}
+        distinct = {tuple(c) for c in np.unique(colors, axis=0)} - {tuple(REST), tuple(VOID)}
+        assert len(distinct) == len(owned)
+
+
+def test_demo_result_holds_pixel_labels(tmp_path):
+    from intrinsym.cli import main
+
+    assert main(["demo", "--out", str(tmp_path / "d"), "-n", "200", "-q"]) == 0
+    arrays = np.load(tmp_path / "d" / "result.npz")
+    rows, cols = arrays["pixel_grid_shape"]
+    lab = arrays["pixel_labels"]
+    assert lab.shape[1] == rows * cols and lab.min() == OUTSIDE
+    assert not (tmp_path / "d" / "meshes").exists()  # coloured meshes are for meshes
+    # the pixel under a sample takes that sample, unless that pixel's centre lies outside (samples
+    # reach the boundary, farthest-point sampling puts many there)
+    pos, near = arrays["positions"], arrays["pixel_nearest_sample"]
+    (ox, oy), step = arrays["pixel_grid_origin"], float(arrays["pixel_grid_step"])
+    under = np.round((pos[:, 1] - oy) / step).astype(int) * cols + np.round((pos[:, 0] - ox) / step).astype(int)
+    inside = near[under] >= 0
+    assert inside.mean() > 0.8
+    np.testing.assert_array_equal(near[under][inside], np.arange(len(pos))[inside])
