@@ -11,11 +11,11 @@ from intrinsym import Mesh, Region2D
 from intrinsym.outputs.labels import NOT_IN_SCALE, OUTSIDE, sample_labels, shape_labels
 
 
-def _result(positions, scales, face=None):
+def _result(positions, scales, face=None, spacing=100.0):
     """The parts of a DetectionResult the labels read: samples and each scale's symmetries."""
     syms = [SimpleNamespace(symmetries=tuple(SimpleNamespace(samples=np.asarray(s)) for s in scale))
             for scale in scales]
-    return SimpleNamespace(samples=SimpleNamespace(positions=np.asarray(positions, float),
+    return SimpleNamespace(samples=SimpleNamespace(positions=np.asarray(positions, float), spacing=spacing,
                                                    face=None if face is None else np.asarray(face)),
                            scales=tuple(syms))
 
@@ -89,6 +89,23 @@ def test_on_a_flat_mesh_the_graph_nearest_sample_is_nearly_the_euclidean_one():
     lone = Mesh.from_arrays(np.vstack([V, V2]), np.vstack([F, F2 + len(V)]))
     lab2 = shape_labels(lone, res)
     assert np.all(lab2.nearest_sample[len(V):] == -1) and np.all(lab2.labels[0, len(V):] == NOT_IN_SCALE)
+
+
+def test_a_scale_fills_between_its_own_samples_up_to_its_radius():
+    # a strip with samples every 1.0 along it; the scale holds every other one (x = 0, 2, 4, 6)
+    strip = Region2D.from_polygon([(-0.5, -0.5), (10.5, -0.5), (10.5, 0.5), (-0.5, 0.5)])
+    xs = np.arange(11.0)
+    res = _result(np.stack([xs, np.zeros(11)], 1), [[[0, 2, 4, 6]]], spacing=1.0)
+    lab = shape_labels(strip, res, grid_step=0.1, radius=1.5)
+    row = lab.raster(0)[int(round(0.5 / 0.1))]  # the pixels along y = 0
+    x = lab.grid_origin[0] + 0.1 * np.arange(len(row))
+    inside = row != OUTSIDE
+    # no holes at the odd samples between the scale's own; in no symmetry beyond 1.5 h of x = 6
+    assert np.all(row[inside & (x <= 7.4)] == 0)
+    assert np.all(row[inside & (x >= 7.6)] == NOT_IN_SCALE)
+    # the nearest sample of all is kept too: the odd samples own their pixels there
+    near = lab.nearest_sample.reshape(lab.grid_shape)[int(round(0.5 / 0.1))]
+    assert near[np.argmin(np.abs(x - 3.0))] == 3
 
 
 def test_raster_is_for_regions_only():

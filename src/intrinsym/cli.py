@@ -103,6 +103,9 @@ def _detection_options(p: argparse.ArgumentParser) -> None:
     g.add_argument("--no-translation-bound", action="store_false", default=S, dest="translation_bound",
                    help="SCM without the translation upper bound")
     _distance_options(p)
+    p.add_argument("--figures", action="store_true",
+                   help="also write DIR/figures/: a PNG per scale, an overview strip, the pairs and some "
+                        "profiles (needs: pip install 'intrinsym[render]')")
 
 
 def _distance_options(p: argparse.ArgumentParser) -> None:
@@ -124,11 +127,22 @@ _FLAG_PARAMETERS = ("eps_d", "p_e", "p_t", "pairs_per_sample", "alpha_sampling",
                     "scm_coverage", "symmetry_split_quality", "symmetry_split_levels", "translation_bound")
 
 
+def _check_render_installed() -> None:
+    """Refuse --figures up front (before the run) when the optional plotting packages are missing."""
+    import importlib.util
+
+    missing = [m for m in ("matplotlib", "pyvista") if importlib.util.find_spec(m) is None]
+    if missing:
+        raise InputError(f"--figures needs {' and '.join(missing)}: pip install 'intrinsym[render]'")
+
+
 def _run_detection(shape, args, folder: Path) -> int:
     from .detect import PAPER, detect
     from .outputs import write_result
 
     _check_seed(args.seed)
+    if args.figures:
+        _check_render_installed()
     # every value of the paper's reading (not only those with a flag), then the flags given
     params = dict(PAPER) if args.paper else {}
     params.update({name: getattr(args, name) for name in _FLAG_PARAMETERS if hasattr(args, name)})
@@ -136,7 +150,7 @@ def _run_detection(shape, args, folder: Path) -> int:
         raise InputError(f"--method {args.method} applies to meshes; this is a 2D region")
     result = detect(shape, n_samples=args.samples, rng=args.seed, distance_method=args.method,
                     workers=args.workers, cache=not args.no_cache, **params)
-    write_result(result, folder, shape=shape)
+    write_result(result, folder, shape=shape, figures=args.figures)
     if not args.quiet:
         print(summary(result, folder))
     return 0

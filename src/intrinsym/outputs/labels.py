@@ -71,13 +71,17 @@ def sample_labels(result) -> np.ndarray:
     return out
 
 
-def _nearest_by_dijkstra(n_nodes: int, rows, cols, weights, sources: np.ndarray) -> np.ndarray:
-    graph = sp.coo_matrix((weights, (rows, cols)), shape=(n_nodes, n_nodes)).tocsr()
-    _, _, nearest = dijkstra(graph, directed=False, indices=sources, min_only=True, return_predecessors=True)
-    return nearest
+def _nearest(graph, sources: np.ndarray, limit: float = np.inf) -> np.ndarray:
+    """Each node's nearest node among ``sources`` (-1: none within ``limit``)."""
+    if len(sources) == 0:
+        return np.full(graph.shape[0], -1, np.int64)
+    _, _, nearest = dijkstra(graph, directed=False, indices=sources, min_only=True, return_predecessors=True,
+                             limit=limit)
+    return nearest.astype(np.int64)
 
 
-def _mesh_nearest_sample(mesh, samples) -> np.ndarray:
+def _mesh_graph(mesh, samples):
+    """The mesh's edges plus one node per sample (index V + s), joined to its face's corners."""
     V, F = np.asarray(mesh.vertices, np.float64), np.asarray(mesh.faces, np.int64)
     edges = np.unique(np.sort(np.concatenate([F[:, [0, 1]], F[:, [1, 2]], F[:, [2, 0]]]), axis=1), axis=0)
     n_v, n_s = len(V), len(samples.positions)
@@ -91,9 +95,8 @@ def _mesh_nearest_sample(mesh, samples) -> np.ndarray:
                         np.linalg.norm(np.repeat(P, 3, axis=0) - V[corners], axis=1)])
     # csgraph treats a stored 0 as no edge: coincident points get a tiny positive length
     w = np.maximum(w, 1e-12 * max(float(np.ptp(V, axis=0).max()), 1.0))
-    nearest = _nearest_by_dijkstra(n_v + n_s, rows, cols, w, n_v + np.arange(n_s))
-    nearest = nearest[:n_v].astype(np.int64)
-    return np.where(nearest >= 0, nearest - n_v, -1)
+    graph = sp.coo_matrix((w, (rows, cols)), shape=(n_v + n_s, n_v + n_s)).tocsr()
+    return graph, n_v, None
 
 
 def _grid(region, step):
@@ -107,7 +110,8 @@ def _grid(region, step):
     return (float(ox), float(oy)), float(step), (rows, cols)
 
 
-def _region_nearest_sample(region, samples, step):
+def _region_graph(region, samples, step):
+    """The 8-connected graph of the grid pixels inside, plus one node per sample (index n_inside + s)."""
     origin, step, (rows, cols) = _grid(region, step)
     cx, cy = np.meshgrid(origin[0] + step * np.arange(cols), origin[1] + step * np.arange(rows))
     inside = region.contains(np.stack([cx.ravel(), cy.ravel()], axis=1))
@@ -136,16 +140,20 @@ def _region_nearest_sample(region, samples, step):
             c_list.append(nd[ok])
             w_list.append(np.maximum(np.linalg.norm(P[ok] - centre[ok], axis=1), 1e-12 * step))
     n_s = len(P)
-    nearest = _nearest_by_dijkstra(n_in + n_s, np.concatenate(r_list), np.concatenate(c_list),
-                                   np.concatenate(w_list), n_in + np.arange(n_s))
-    out = np.full(rows * cols, -1, np.int64)
-    reached = nearest[:n_in] >= 0
-    out[np.flatnonzero(inside)[reached]] = nearest[:n_in][reached] - n_in
-    return out, origin, step, (rows, cols)
+    graph = sp.coo_matrix((np.concatenate(w_list), (np.concatenate(r_list), np.concatenate(c_list))),
+                          shape=(n_in + n_s, n_in + n_s)).tocsr()
+    return graph, n_in, (inside, origin, step, (rows, cols))
 
 
-def shape_labels(shape, result, *, grid_step: float | None = None) -> ShapeLabels:
+def shape_labels(shape, result, *, grid_step: float | None = None, radius: float = 1.5) -> ShapeLabels:
     """Transfer each scale's symmetries from the samples to the whole shape.
+
+    An element takes, per scale, the symmetry of the scale's intrinsically
+    nearest sample when that sample lies within ``radius`` sample spacings
+    (graph distance); otherwise it is in no symmetry of the scale. Nearest
+    among the scale's own samples, not among all: a scale's samples are
+    interleaved with others, and the nearest of all would speckle each
+    symmetry with holes one sample wide.
 
     Parameters
     ----------
@@ -154,15 +162,32 @@ def shape_labels(shape, result, *, grid_step: float | None = None) -> ShapeLabel
     grid_step : 2D only: pixel size in the region's coordinates (default:
         1 for regions traced from images, so the labels are the image's
         own pixels; 1/400 of the larger bounding-box side otherwise).
+    radius : reach of a scale's samples, in sample spacings h.
     """
     per_sample = sample_labels(result)
     if shape.kind == "mesh":
-        nearest = _mesh_nearest_sample(shape, result.samples)
-        fill, extra = NOT_IN_SCALE, {}  # vertices no sample reaches (another component) are in no symmetry
+        graph, n_el, grid = _mesh_graph(shape, result.samples)
     else:
-        nearest, origin, step, grid = _region_nearest_sample(shape, result.samples, grid_step)
-        fill, extra = OUTSIDE, dict(grid_origin=origin, grid_step=step, grid_shape=grid)
-    labels = np.full((len(result.scales), len(nearest)), fill, np.int32)
-    reached = nearest >= 0
-    labels[:, reached] = per_sample[:, nearest[reached]]
-    return ShapeLabels("vertex" if shape.kind == "mesh" else "pixel", nearest, labels, **extra)
+        graph, n_el, grid = _region_graph(shape, result.samples, grid_step)
+    n_s = len(result.samples.positions)
+
+    def on_elements(source_nodes):
+        # node indices of the nearest source -> sample indices, per element
+        near = source_nodes[:n_el]
+        return np.where(near >= 0, near - n_el, -1)
+
+    nearest = on_elements(_nearest(graph, n_el + np.arange(n_s)))
+    labels = np.full((len(result.scales), n_el), NOT_IN_SCALE, np.int32)
+    limit = radius * float(result.samples.spacing)
+    for k in range(len(result.scales)):
+        own = np.flatnonzero(per_sample[k] >= 0)
+        near = on_elements(_nearest(graph, n_el + own, limit))
+        labels[k, near >= 0] = per_sample[k, near[near >= 0]]
+    if shape.kind == "mesh":
+        return ShapeLabels("vertex", nearest, labels)
+    inside, origin, step, (rows, cols) = grid
+    full_nearest = np.full(rows * cols, -1, np.int64)
+    full_nearest[inside] = nearest
+    full = np.full((len(result.scales), rows * cols), OUTSIDE, np.int32)
+    full[:, inside] = labels
+    return ShapeLabels("pixel", full_nearest, full, grid_origin=origin, grid_step=step, grid_shape=(rows, cols))

@@ -110,13 +110,16 @@ def write_scale_meshes(mesh, result, labels, folder: Path) -> list[Path]:
     return paths
 
 
-def write_result(result, folder: str | os.PathLike, shape=None) -> Path:
+def write_result(result, folder: str | os.PathLike, shape=None, *, figures: bool = False) -> Path:
     """Write ``folder/result.json`` and ``folder/result.npz`` atomically.
 
     With ``shape`` (the Mesh or Region2D the result came from), result.npz
     also holds the symmetries on every vertex or pixel
     (:func:`~intrinsym.outputs.labels.shape_labels`), and for a mesh
     ``folder/meshes/scale_KK.ply`` holds each scale coloured by symmetry.
+    With ``figures`` (and ``shape``), ``folder/figures/`` holds the PNG
+    figures of :func:`intrinsym.render.render_figures` (needs the
+    ``render`` extra).
     Everything is written into a temporary folder beside ``folder`` and
     moved into place, so ``folder`` holds either a complete result or none.
     """
@@ -134,6 +137,11 @@ def write_result(result, folder: str | os.PathLike, shape=None) -> Path:
             if shape.kind == "mesh":
                 write_scale_meshes(shape, result, labels, tmp / "meshes")
                 names.insert(0, "meshes")
+            if figures:
+                from ..render import render_figures
+
+                render_figures(shape, result, tmp / "figures", labels=labels)
+                names.insert(0, "figures")
         (tmp / "result.json").write_text(json.dumps(result_to_json(result), indent=1))
         np.savez_compressed(tmp / "result.npz", **arrays)
         folder.mkdir(exist_ok=True)

@@ -1,0 +1,250 @@
+"""Per-scale figures, an overview strip, symmetric pairs and profiles (as Fig. 1, 7-10 of the paper).
+
+Each scale is drawn with every non-void symmetry in its own colour
+(:mod:`intrinsym.outputs.colors`), void symmetries grey and the rest of the
+shape light grey. Regions are filled rasters (matplotlib); meshes are
+rendered offscreen with pyvista from three sides, lit without specular
+highlights, so shading changes a colour's brightness but not its hue.
+"""
+
+from __future__ import annotations
+
+import os
+from pathlib import Path
+
+import numpy as np
+
+from ..outputs.colors import PALETTE, label_colors
+
+__all__ = ["face_labels", "render_figures", "view_directions"]
+
+
+
+def _matplotlib():
+    import matplotlib
+
+    matplotlib.use("Agg", force=False)
+    import matplotlib.pyplot as plt
+
+    return plt
+
+
+def _void(scale):
+    return [sym.void for sym in scale.symmetries]
+
+
+def _title(k, scale):
+    sizes = [len(s.samples) for s in scale.symmetries if not s.void]
+    return f"scale {k}: {scale.scale:.3g}, {len(scale.pairs)} pairs, {len(sizes)} symmetries"
+
+
+def _region_image(labels, k, scale):
+    img = label_colors(labels.raster(k), _void(scale)).astype(np.float64) / 255.0
+    alpha = (labels.raster(k) != -2).astype(np.float64)
+    return np.dstack([img, alpha])
+
+
+def _region_extent(labels, y_down: bool):
+    """imshow's extent: pixel (r, c) is centred at origin + (c, r) * step."""
+    rows, cols = labels.grid_shape
+    (ox, oy), s = labels.grid_origin, labels.grid_step
+    bottom, top = oy - s / 2, oy + (rows - 0.5) * s
+    # regions traced from images have y = row, growing downwards; polygons have y up
+    return (ox - s / 2, ox + (cols - 0.5) * s, top, bottom) if y_down else (ox - s / 2, ox + (cols - 0.5) * s,
+                                                                            bottom, top)
+
+
+def _region_show(ax, shape, labels, k, scale):
+    y_down = shape.pixel_count is not None
+    ax.imshow(_region_image(labels, k, scale), extent=_region_extent(labels, y_down), interpolation="nearest",
+              origin="upper" if y_down else "lower")
+
+
+def _save(fig, path: Path, plt) -> Path:
+    tmp = path.with_name(f".{path.name}.tmp.png")
+    fig.savefig(tmp, dpi=110, bbox_inches="tight")
+    plt.close(fig)
+    os.replace(tmp, path)
+    return path
+
+
+def _region_scale_figures(shape, labels, result, folder: Path) -> list[Path]:
+    plt = _matplotlib()
+    paths = []
+    for k, scale in enumerate(result.scales):
+        fig, ax = plt.subplots(figsize=(6, 6 * labels.grid_shape[0] / max(labels.grid_shape[1], 1) + 0.6))
+        _region_show(ax, shape, labels, k, scale)
+        ax.set_title(_title(k, scale), fontsize=9)
+        ax.set_axis_off()
+        paths.append(_save(fig, folder / f"scale_{k:02d}.png", plt))
+    return paths
+
+
+def _mesh_plotter(shape, window):
+    import pyvista as pv
+
+    pv.OFF_SCREEN = True
+    faces = np.hstack([np.full((len(shape.faces), 1), 3), np.asarray(shape.faces)]).ravel()
+    return pv, pv.PolyData(np.asarray(shape.vertices, np.float64), faces)
+
+
+def view_directions(points: np.ndarray) -> list[tuple[np.ndarray, np.ndarray]]:
+    """Three (direction, up) camera pairs from the shape's principal axes e1 >= e2 >= e3.
+
+    Along e3 (the broadest silhouette: a quadruped from the side, a human
+    from the front), along e2 (from above or the front), and an oblique
+    view; "up" is e2 (e3 for the second), signed so that its largest
+    coordinate is positive (the input's own up, for most files).
+    """
+    X = np.asarray(points, np.float64)
+    _, vecs = np.linalg.eigh(np.cov((X - X.mean(axis=0)).T))
+    e3, e2, e1 = vecs[:, 0], vecs[:, 1], vecs[:, 2]
+
+    def signed(v):
+        return v if v[np.argmax(np.abs(v))] > 0 else -v
+
+    e2, e3 = signed(e2), signed(e3)
+    oblique = e3 + 0.8 * e1 + 0.5 * e2
+    return [(e3, e2), (e2, e3), (oblique / np.linalg.norm(oblique), e2)]
+
+
+def face_labels(faces: np.ndarray, vertex_labels: np.ndarray) -> np.ndarray:
+    """A face's label: the one most of its corners have (the first corner's on a three-way tie).
+
+    Colours by face keep the borders between symmetries crisp; colours by
+    vertex would be blended across each border face into colours of no
+    symmetry.
+    """
+    L = np.asarray(vertex_labels)[np.asarray(faces)]
+    out = L[:, 0].copy()
+    two = (L[:, 1] == L[:, 2]) & (L[:, 1] != L[:, 0])
+    out[two] = L[two, 1]
+    return out
+
+
+def _mesh_views(pv, poly, colors, window=(420, 420), views=None) -> list[np.ndarray]:
+    """Offscreen renders of ``poly`` with per-face ``colors`` (F x 3 uint8), one per view."""
+    images = []
+    for direction, up in (views or view_directions(poly.points)):
+        pl = pv.Plotter(off_screen=True, window_size=window)
+        pl.disable_anti_aliasing()  # no silhouette pixels blended with the background into other colours
+        pl.set_background("white")
+        # smooth normals, flat colours: shading shows the form, each face keeps its symmetry's colour
+        pl.add_mesh(poly, scalars=colors, rgb=True, preference="cell", smooth_shading=True, specular=0.0,
+                    ambient=0.25, diffuse=0.75)
+        pl.camera.focal_point = poly.center
+        pl.camera.position = tuple(np.asarray(poly.center) + direction * poly.length)
+        pl.camera.up = tuple(up)
+        pl.reset_camera()
+        images.append(pl.screenshot(return_img=True))
+        pl.close()
+    return images
+
+
+def _face_colors(shape, labels, k, scale):
+    return label_colors(face_labels(shape.faces, labels.labels[k]), _void(scale))
+
+
+def _mesh_scale_figures(shape, labels, result, folder: Path) -> list[Path]:
+    plt = _matplotlib()
+    pv, poly = _mesh_plotter(shape, None)
+    paths = []
+    for k, scale in enumerate(result.scales):
+        views = _mesh_views(pv, poly, _face_colors(shape, labels, k, scale))
+        fig, axes = plt.subplots(1, len(views), figsize=(4 * len(views), 4.3))
+        for ax, img in zip(np.atleast_1d(axes), views):
+            ax.imshow(img, interpolation="nearest")
+            ax.set_axis_off()
+        fig.suptitle(_title(k, scale), fontsize=10)
+        paths.append(_save(fig, folder / f"scale_{k:02d}.png", plt))
+    return paths
+
+
+def _overview(shape, labels, result, folder: Path) -> Path:
+    """All scales in one strip, largest first (Fig. 1)."""
+    plt = _matplotlib()
+    n = max(len(result.scales), 1)
+    fig, axes = plt.subplots(1, n, figsize=(2.6 * n, 3.0), squeeze=False)
+    if shape.kind == "mesh":
+        pv, poly = _mesh_plotter(shape, None)
+    for k, ax in enumerate(axes[0]):
+        ax.set_axis_off()
+        if k >= len(result.scales):
+            continue
+        scale = result.scales[k]
+        if shape.kind == "mesh":
+            first = view_directions(poly.points)[:1]
+            ax.imshow(_mesh_views(pv, poly, _face_colors(shape, labels, k, scale), (300, 300), first)[0],
+                      interpolation="nearest")
+        else:
+            _region_show(ax, shape, labels, k, scale)
+        ax.set_title(f"{k}: {scale.scale:.3g}", fontsize=8)
+    return _save(fig, folder / "overview.png", plt)
+
+
+def _pairs(shape, result, folder: Path) -> Path:
+    """Symmetric pairs as segments coloured by scale cluster (Fig. 7, 8); 3D drawn in the x-z plane."""
+    plt = _matplotlib()
+    P = np.asarray(result.samples.positions)
+    xy = P[:, [0, 1]] if P.shape[1] == 2 else P[:, [0, 2]]
+    fig, ax = plt.subplots(figsize=(7, 7 * np.ptp(xy[:, 1]) / max(np.ptp(xy[:, 0]), 1e-12) + 0.5))
+    ax.scatter(xy[:, 0], xy[:, 1], s=2, color="0.75", zorder=1)
+    from matplotlib.collections import LineCollection
+
+    for k, scale in enumerate(result.scales):
+        seg = np.stack([xy[scale.pairs[:, 0]], xy[scale.pairs[:, 1]]], axis=1)
+        ax.add_collection(LineCollection(seg, colors=[PALETTE[k % len(PALETTE)] / 255.0], linewidths=0.4,
+                                         alpha=0.5, label=f"scale {k}"))
+    if P.shape[1] == 2 and getattr(shape, "pixel_count", None) is not None:
+        ax.invert_yaxis()  # image coordinates: y = row grows downwards
+    ax.set_aspect("equal")
+    ax.set_axis_off()
+    if result.scales:
+        ax.legend(loc="upper right", fontsize=7, frameon=False)
+    ax.set_title("symmetric pairs by scale cluster", fontsize=9)
+    return _save(fig, folder / "pairs.png", plt)
+
+
+def _profiles(result, folder: Path, per_scale: int = 3, rng=0) -> Path:
+    """Intrinsic distance profiles of a few pairs of each scale (Fig. 7d)."""
+    from .._rng import as_generator
+
+    plt = _matplotlib()
+    gen = as_generator(rng)
+    fig, ax = plt.subplots(figsize=(6, 3.5))
+    prof = np.asarray(result.profiles)
+    for k, scale in enumerate(result.scales):
+        if len(scale.pair_indices) == 0 or len(prof) == 0:
+            continue
+        pick = gen.choice(scale.pair_indices, size=min(per_scale, len(scale.pair_indices)), replace=False)
+        for j, i in enumerate(pick):
+            ax.plot(np.arange(prof.shape[1]), prof[i], color=PALETTE[k % len(PALETTE)] / 255.0, lw=1,
+                    label=f"scale {k}" if j == 0 else None)
+    ax.set_xlabel("bin (pair-to-pair distance / L_X)")
+    ax.set_ylabel("weighted width")
+    ax.legend(fontsize=7, frameon=False, ncol=2)
+    ax.set_title("intrinsic distance profiles (Sec. 5)", fontsize=9)
+    return _save(fig, folder / "profiles.png", plt)
+
+
+def render_figures(shape, result, folder, labels=None) -> list[Path]:
+    """Write the figures of a run into ``folder`` (created); returns their paths.
+
+    ``scale_KK.png`` per scale, ``overview.png`` (all scales, largest
+    first), ``pairs.png`` (symmetric pairs coloured by scale cluster) and
+    ``profiles.png`` (a few IDPs of each scale). ``labels``: the run's
+    :class:`~intrinsym.outputs.ShapeLabels` (computed when not given).
+    """
+    from ..outputs.labels import shape_labels
+
+    folder = Path(folder)
+    folder.mkdir(parents=True, exist_ok=True)
+    labels = shape_labels(shape, result) if labels is None else labels
+    if shape.kind == "mesh":
+        paths = _mesh_scale_figures(shape, labels, result, folder)
+    else:
+        paths = _region_scale_figures(shape, labels, result, folder)
+    paths.append(_overview(shape, labels, result, folder))
+    paths.append(_pairs(shape, result, folder))
+    paths.append(_profiles(result, folder))
+    return paths

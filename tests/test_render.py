@@ -1,0 +1,109 @@
+"""Figures: files written, one colour per symmetry, and the plotting packages kept optional."""
+
+from __future__ import annotations
+
+import subprocess
+import sys
+
+import numpy as np
+import pytest
+
+from intrinsym.outputs.colors import PALETTE
+
+pytest.importorskip("matplotlib")
+
+
+def _png(path):
+    import matplotlib.image as mpimg
+
+    img = mpimg.imread(path)
+    return np.round(img[..., :3] * 255).astype(np.int64)
+
+
+def _palette_colours_in(img, min_pixels=30):
+    """Palette entries present in a flat (unshaded) image."""
+    flat = img.reshape(-1, 3)
+    return {k for k, c in enumerate(PALETTE) if np.sum(np.all(flat == c.astype(np.int64), axis=1)) >= min_pixels}
+
+
+def _palette_colours_shaded(img, min_pixels=30):
+    """Palette entries present in a lit render: diffuse light without specular scales a colour's
+    channels together, so hue and saturation stay; each lit pixel goes to the nearest palette
+    (hue, saturation), and only clear matches count."""
+    import matplotlib.colors as mc
+
+    hsv = mc.rgb_to_hsv(img.reshape(-1, 3) / 255.0)
+    lit = (hsv[:, 2] > 0.25) & (hsv[:, 1] > 0.2)
+    pal = mc.rgb_to_hsv(PALETTE / 255.0)
+    dh = np.abs(hsv[lit, None, 0] - pal[None, :, 0])
+    dh = np.minimum(dh, 1 - dh)
+    d = dh + 0.5 * np.abs(hsv[lit, None, 1] - pal[None, :, 1])
+    best = np.argmin(d, axis=1)
+    close = d[np.arange(len(best)), best] < 0.03
+    counts = np.bincount(best[close], minlength=len(PALETTE))
+    return {k for k in range(len(PALETTE)) if counts[k] >= min_pixels}
+
+
+def _expected(labels_row, scale):
+    return {int(v) % len(PALETTE) for v in np.unique(labels_row) if v >= 0 and not scale.symmetries[v].void}
+
+
+def test_region_figures_show_one_colour_per_symmetry(tmp_path):
+    from intrinsym.detect import detect
+    from intrinsym.outputs import shape_labels
+    from intrinsym.render import render_figures
+    from intrinsym.shapes.generate import figures_on_base
+
+    shape = figures_on_base(3)
+    res = detect(shape, n_samples=300, rng=0, cache=False)
+    paths = render_figures(shape, res, tmp_path / "f")
+    names = {p.name for p in paths}
+    assert {"overview.png", "pairs.png", "profiles.png"} <= names
+    labels = shape_labels(shape, res)
+    for k, scale in enumerate(res.scales):
+        got = _palette_colours_in(_png(tmp_path / "f" / f"scale_{k:02d}.png"))
+        assert got == _expected(labels.labels[k], scale), k
+
+
+def test_mesh_figures_show_one_colour_per_symmetry(tmp_path):
+    pytest.importorskip("pyvista")
+    from intrinsym.detect import detect
+    from intrinsym.outputs import shape_labels
+    from intrinsym.render import render_figures
+    from intrinsym.shapes.generate import figures_on_base_mesh
+
+    mesh = figures_on_base_mesh(2, voxel=1.0)
+    res = detect(mesh, n_samples=400, rng=0, cache=False)
+    render_figures(mesh, res, tmp_path / "f")
+    from intrinsym.render.figures import face_labels
+
+    labels = shape_labels(mesh, res)
+    for k, scale in enumerate(res.scales):
+        img = _png(tmp_path / "f" / f"scale_{k:02d}.png")
+        assert img.std() > 10  # not blank
+        want = _expected(face_labels(mesh.faces, labels.labels[k]), scale)
+        got = _palette_colours_shaded(img)
+        # a symmetry owning only a few hidden vertices may not show; none may appear that is not there
+        assert got <= want and len(got) >= len(want) - 1, (k, got, want)
+
+
+def test_cli_figures_flag_writes_them(tmp_path):
+    from intrinsym.cli import main
+
+    assert main(["demo", "--out", str(tmp_path / "d"), "-n", "200", "-q", "--figures"]) == 0
+    figs = sorted(p.name for p in (tmp_path / "d" / "figures").iterdir())
+    assert "overview.png" in figs and "scale_00.png" in figs
+
+
+def test_face_labels_follow_the_majority_of_corners():
+    from intrinsym.render.figures import face_labels
+
+    faces = np.array([[0, 1, 2], [0, 1, 3], [1, 3, 4], [2, 3, 4]])
+    np.testing.assert_array_equal(face_labels(faces, np.array([5, 5, 7, 7, -1])), [5, 5, 5, 7])
+
+
+def test_import_intrinsym_loads_no_plotting_package():
+    code = ("import sys, intrinsym, intrinsym.detect, intrinsym.outputs, intrinsym.cli; "
+            "print(sorted(m for m in ('matplotlib', 'pyvista', 'plotly', 'vtk') if m in sys.modules))")
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True).stdout
+    assert out.strip() == "[]"
