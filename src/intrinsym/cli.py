@@ -168,7 +168,8 @@ def summary(result, folder) -> str:
         lines.append(f"  scale {k}: {sc.scale:.4g}  {len(sc.pairs)} pairs, {len(real)} symmetries "
                      f"(samples: {sizes}), {len(sc.symmetries) - len(real)} void")
     lines.append("  time: " + ", ".join(f"{k} {v:.2f} s" for k, v in t.items()))
-    lines.append(f"wrote {Path(folder) / 'result.json'} and result.npz")
+    extra = [f"{name}/" for name in ("meshes", "figures") if (Path(folder) / name).is_dir()]
+    lines.append(f"wrote {Path(folder) / 'result.json'}, result.npz" + "".join(f", {e}" for e in extra))
     return "\n".join(lines)
 
 

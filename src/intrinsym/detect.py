@@ -6,7 +6,7 @@ import time
 
 import numpy as np
 
-from ._log import logger
+from ._log import logger, progress
 from ._rng import as_generator
 from .errors import InputError
 from .results import DetectionResult, Scale, Symmetry
@@ -331,18 +331,21 @@ def _scale_clusters(profiles: np.ndarray, support: np.ndarray, p: dict, gen) -> 
 def scales_and_symmetries(D, positions, voting, p, gen, timings):
     """Sec. 5 and 6 on arrays: profiles, SSM, scale clusters, then an SCM per scale."""
     from .scales.idp import intrinsic_distance_profiles
-    from .symmetries import set_deviations, symmetry_correspondence
+    from .symmetries import set_deviations
 
     L = float(D.max())
     t = time.perf_counter()
     # the scale clusters of each IDP width (a second, local width is an option: the
     # widths trade the scene's two levels against each other in 3D, BENCHMARKS.md)
     per_width = []
-    for width in [p["sigma_b"]] + ([p["sigma_b_local"]] if p["sigma_b_local"] else []):
-        profiles_w = intrinsic_distance_profiles(D, voting.pairs, voting.support, voting.set_ptr,
-                                                 voting.pairs[voting.set_members], L=L, n_bins=p["n_bins"],
-                                                 sigma_b=width)
-        per_width.append((profiles_w, _scale_clusters(profiles_w, voting.support, p, gen)))
+    widths_b = [p["sigma_b"]] + ([p["sigma_b_local"]] if p["sigma_b_local"] else [])
+    with progress(len(widths_b), "scales (SSM)", unit="width") as bar:
+        for width in widths_b:
+            profiles_w = intrinsic_distance_profiles(D, voting.pairs, voting.support, voting.set_ptr,
+                                                     voting.pairs[voting.set_members], L=L, n_bins=p["n_bins"],
+                                                     sigma_b=width)
+            per_width.append((profiles_w, _scale_clusters(profiles_w, voting.support, p, gen)))
+            bar.update(1)
     profiles, scale_labels = per_width[0]  # the result's are sigma_b's
     found = [np.flatnonzero(labels == c) for _, labels in per_width for c in np.unique(labels)]
     timings["ssm"] = time.perf_counter() - t
@@ -350,30 +353,38 @@ def scales_and_symmetries(D, positions, voting, p, gen, timings):
     widths = D[voting.pairs[:, 0], voting.pairs[:, 1]]
     deviation = set_deviations(D, voting)  # the same for every scale
     scales = []
-    for members in found:
-        scm = symmetry_correspondence(D, positions, voting, members, sigma=p["scm_sigma"],
-                                      coverage=p["scm_coverage"], knn=p["scm_knn"],
-                                      translation_bound=p["translation_bound"],
-                                      s_max_samples=p["scm_smax_samples"], rng=gen, set_deviation=deviation)
-        labels = _cluster_nested(scm.affinity, p["k_max_symmetries"], gen, p["symmetry_split_quality"],
-                                 p["symmetry_split_levels"])
-        pairs = voting.pairs[members]
-        local = np.full(len(D), -1, np.int64)
-        local[scm.points] = np.arange(len(scm.points))
-        la, lb = labels[local[pairs[:, 0]]], labels[local[pairs[:, 1]]]
-        syms = []
-        for k in np.unique(labels):
-            # pairs touching the cluster: an inter-object symmetry (figure 1 <-> figure 3)
-            # may be split into one cluster per object, each still covered by the pairs
-            cov = int(np.sum((la == k) | (lb == k)))
-            syms.append(Symmetry(samples=scm.points[labels == k], void=cov < p["void_fraction"] * len(scm.points),
-                                 coverage=cov))
-        syms.sort(key=lambda s: (s.void, -len(s.samples)))
-        scales.append(Scale(scale=float(np.median(widths[members])), pair_indices=members, pairs=pairs,
-                            points=scm.points, labels=labels, symmetries=tuple(syms)))
+    with progress(len(found), "symmetries (SCM)", unit="scale") as bar:
+        for members in found:
+            scales.append(_symmetries_of_scale(D, positions, voting, members, widths, deviation, p, gen))
+            bar.update(1)
     scales.sort(key=lambda s: -s.scale)
     timings["scm"] = time.perf_counter() - t
     return profiles, scale_labels, tuple(scales)
+
+
+def _symmetries_of_scale(D, positions, voting, members, widths, deviation, p, gen) -> Scale:
+    """Sec. 6 for one scale cluster: its SCM, the nested clustering, void clusters."""
+    from .symmetries import symmetry_correspondence
+
+    scm = symmetry_correspondence(D, positions, voting, members, sigma=p["scm_sigma"], coverage=p["scm_coverage"],
+                                  knn=p["scm_knn"], translation_bound=p["translation_bound"],
+                                  s_max_samples=p["scm_smax_samples"], rng=gen, set_deviation=deviation)
+    labels = _cluster_nested(scm.affinity, p["k_max_symmetries"], gen, p["symmetry_split_quality"],
+                             p["symmetry_split_levels"])
+    pairs = voting.pairs[members]
+    local = np.full(len(D), -1, np.int64)
+    local[scm.points] = np.arange(len(scm.points))
+    la, lb = labels[local[pairs[:, 0]]], labels[local[pairs[:, 1]]]
+    syms = []
+    for k in np.unique(labels):
+        # pairs touching the cluster: an inter-object symmetry (figure 1 <-> figure 3)
+        # may be split into one cluster per object, each still covered by the pairs
+        cov = int(np.sum((la == k) | (lb == k)))
+        syms.append(Symmetry(samples=scm.points[labels == k], void=cov < p["void_fraction"] * len(scm.points),
+                             coverage=cov))
+    syms.sort(key=lambda s: (s.void, -len(s.samples)))
+    return Scale(scale=float(np.median(widths[members])), pair_indices=members, pairs=pairs, points=scm.points,
+                 labels=labels, symmetries=tuple(syms))
 
 
 def detect(shape, *, n_samples: int | None = None, rng=None, distance_method: str | None = None,
