@@ -106,6 +106,9 @@ def _detection_options(p: argparse.ArgumentParser) -> None:
     p.add_argument("--figures", action="store_true",
                    help="also write DIR/figures/: a PNG per scale, an overview strip, the pairs and some "
                         "profiles (needs: pip install 'intrinsym[render]')")
+    p.add_argument("--report", action="store_true",
+                   help="also write DIR/report.html: summary, figures and an interactive view, one file "
+                        "usable offline (needs: pip install 'intrinsym[render]')")
 
 
 def _distance_options(p: argparse.ArgumentParser) -> None:
@@ -127,13 +130,15 @@ _FLAG_PARAMETERS = ("eps_d", "p_e", "p_t", "pairs_per_sample", "alpha_sampling",
                     "scm_coverage", "symmetry_split_quality", "symmetry_split_levels", "translation_bound")
 
 
-def _check_render_installed() -> None:
-    """Refuse --figures up front (before the run) when the optional plotting packages are missing."""
+def _check_render_installed(args) -> None:
+    """Refuse --figures/--report up front (before the run) when the optional packages are missing."""
     import importlib.util
 
-    missing = [m for m in ("matplotlib", "pyvista") if importlib.util.find_spec(m) is None]
+    need = (["matplotlib", "pyvista"] if args.figures else []) + (["plotly"] if args.report else [])
+    missing = [m for m in need if importlib.util.find_spec(m) is None]
     if missing:
-        raise InputError(f"--figures needs {' and '.join(missing)}: pip install 'intrinsym[render]'")
+        flags = " and ".join(f for f, on in (("--figures", args.figures), ("--report", args.report)) if on)
+        raise InputError(f"{flags} need(s) {', '.join(missing)}: pip install 'intrinsym[render]'")
 
 
 def _run_detection(shape, args, folder: Path) -> int:
@@ -141,8 +146,8 @@ def _run_detection(shape, args, folder: Path) -> int:
     from .outputs import write_result
 
     _check_seed(args.seed)
-    if args.figures:
-        _check_render_installed()
+    if args.figures or args.report:
+        _check_render_installed(args)
     # every value of the paper's reading (not only those with a flag), then the flags given
     params = dict(PAPER) if args.paper else {}
     params.update({name: getattr(args, name) for name in _FLAG_PARAMETERS if hasattr(args, name)})
@@ -150,7 +155,7 @@ def _run_detection(shape, args, folder: Path) -> int:
         raise InputError(f"--method {args.method} applies to meshes; this is a 2D region")
     result = detect(shape, n_samples=args.samples, rng=args.seed, distance_method=args.method,
                     workers=args.workers, cache=not args.no_cache, **params)
-    write_result(result, folder, shape=shape, figures=args.figures)
+    write_result(result, folder, shape=shape, figures=args.figures, report=args.report)
     if not args.quiet:
         print(summary(result, folder))
     return 0
@@ -169,6 +174,7 @@ def summary(result, folder) -> str:
                      f"(samples: {sizes}), {len(sc.symmetries) - len(real)} void")
     lines.append("  time: " + ", ".join(f"{k} {v:.2f} s" for k, v in t.items()))
     extra = [f"{name}/" for name in ("meshes", "figures") if (Path(folder) / name).is_dir()]
+    extra += ["report.html"] if (Path(folder) / "report.html").is_file() else []
     lines.append(f"wrote {Path(folder) / 'result.json'}, result.npz" + "".join(f", {e}" for e in extra))
     return "\n".join(lines)
 

@@ -110,7 +110,8 @@ def write_scale_meshes(mesh, result, labels, folder: Path) -> list[Path]:
     return paths
 
 
-def write_result(result, folder: str | os.PathLike, shape=None, *, figures: bool = False) -> Path:
+def write_result(result, folder: str | os.PathLike, shape=None, *, figures: bool = False,
+                 report: bool = False) -> Path:
     """Write ``folder/result.json`` and ``folder/result.npz`` atomically.
 
     With ``shape`` (the Mesh or Region2D the result came from), result.npz
@@ -119,7 +120,9 @@ def write_result(result, folder: str | os.PathLike, shape=None, *, figures: bool
     ``folder/meshes/scale_KK.ply`` holds each scale coloured by symmetry.
     With ``figures`` (and ``shape``), ``folder/figures/`` holds the PNG
     figures of :func:`intrinsym.render.render_figures` (needs the
-    ``render`` extra).
+    ``render`` extra); with ``report``, ``folder/report.html``
+    (:func:`intrinsym.render.report.write_report`, the figures embedded
+    when rendered).
     Everything is written into a temporary folder beside ``folder`` and
     moved into place, so ``folder`` holds either a complete result or none.
     """
@@ -142,6 +145,12 @@ def write_result(result, folder: str | os.PathLike, shape=None, *, figures: bool
 
                 render_figures(shape, result, tmp / "figures", labels=labels)
                 names.insert(0, "figures")
+            if report:
+                from ..render.report import write_report
+
+                write_report(shape, result, labels, tmp / "report.html",
+                             figures_dir=tmp / "figures" if figures else None)
+                names.insert(0, "report.html")
         (tmp / "result.json").write_text(json.dumps(result_to_json(result), indent=1))
         np.savez_compressed(tmp / "result.npz", **arrays)
         folder.mkdir(exist_ok=True)

@@ -1,0 +1,182 @@
+"""``report.html``: one self-contained page per run, usable offline.
+
+Summary (shape, samples, scales, symmetries per scale, timings,
+parameters), the PNG figures when they were rendered (embedded), and an
+interactive view: the mesh (rotate, zoom) or the region's pixels, coloured
+by the symmetries of the scale chosen in a list. plotly.js is embedded
+whole (about 4.6 MB), so the page needs no network. ``report.html#scale=K``
+opens on scale K.
+"""
+
+from __future__ import annotations
+
+import base64
+import html
+import json
+import os
+from pathlib import Path
+
+import numpy as np
+
+from ..outputs.colors import PALETTE, REST, VOID
+
+__all__ = ["write_report"]
+
+#: Colour index of the view: 0 the rest, 1 void, 2 + (k mod len(PALETTE)) symmetry k.
+_COLOURS = [REST, VOID] + list(PALETTE)
+
+
+def _colour_index(labels: np.ndarray, void) -> np.ndarray:
+    void = np.asarray(void, bool)
+    out = np.zeros(labels.shape, np.int64)
+    sym = labels >= 0
+    out[sym] = 2 + labels[sym] % len(PALETTE)
+    is_void = np.zeros(labels.shape, bool)
+    known = sym & (labels < void.size)
+    is_void[known] = void[labels[known]]
+    out[is_void] = 1
+    return out
+
+
+def _colorscale():
+    """A stepwise plotly colorscale: index i (0..n-1) is exactly colour i."""
+    n = len(_COLOURS)
+    scale = []
+    for i, c in enumerate(_COLOURS):
+        rgb = f"rgb({int(c[0])},{int(c[1])},{int(c[2])})"
+        scale += [[i / n, rgb], [(i + 1) / n, rgb]]
+    return scale, -0.5, n - 0.5
+
+
+def _view_data(shape, result, labels) -> dict:
+    from .figures import face_labels
+
+    voids = [[sym.void for sym in sc.symmetries] for sc in result.scales]
+    colorscale, cmin, cmax = _colorscale()
+    data = {"kind": shape.kind, "colorscale": colorscale, "cmin": cmin, "cmax": cmax, "scales": []}
+    if shape.kind == "mesh":
+        V, F = np.asarray(shape.vertices), np.asarray(shape.faces)
+        data.update(x=np.round(V[:, 0], 5).tolist(), y=np.round(V[:, 1], 5).tolist(),
+                    z=np.round(V[:, 2], 5).tolist(), i=F[:, 0].tolist(), j=F[:, 1].tolist(), k=F[:, 2].tolist())
+        for s, void in enumerate(voids):
+            data["scales"].append(_colour_index(face_labels(F, labels.labels[s]), void).tolist())
+    else:
+        rows, cols = labels.grid_shape
+        (ox, oy), step = labels.grid_origin, labels.grid_step
+        data.update(x0=ox, y0=oy, dx=step, dy=step, y_down=shape.pixel_count is not None)
+        for s, void in enumerate(voids):
+            raster = labels.raster(s)
+            ci = _colour_index(raster, void).astype(float)
+            ci[raster == -2] = np.nan  # outside: transparent
+            data["scales"].append([[None if np.isnan(v) else int(v) for v in row] for row in ci])
+    return data
+
+
+def _table(rows, header) -> str:
+    head = "".join(f"<th>{html.escape(str(h))}</th>" for h in header)
+    body = "".join("<tr>" + "".join(f"<td>{html.escape(str(c))}</td>" for c in row) + "</tr>" for row in rows)
+    return f"<table><thead><tr>{head}</tr></thead><tbody>{body}</tbody></table>"
+
+
+def _summary(shape, result) -> str:
+    d = result.shape
+    scales = [(k, f"{sc.scale:.4g}", len(sc.pairs), len(sc.points),
+               ", ".join(f"{len(sym.samples)}{' (void)' if sym.void else ''}" for sym in sc.symmetries))
+              for k, sc in enumerate(result.scales)]
+    timings = [(name, f"{value:.2f}") for name, value in result.timings.items()]
+    params = [(name, json.dumps(value)) for name, value in sorted(result.parameters.items())]
+    return (f"<p><b>{html.escape(str(d.get('kind')))}</b> {html.escape(str(d.get('source')))}: "
+            f"{len(result.samples.positions)} samples, {len(result.voting.pairs)} symmetric pairs in "
+            f"{result.voting.kept} voted sets, {len(result.scales)} scales (largest first).</p>"
+            + _table(scales, ["scale", "value (median pair width)", "pairs", "samples", "symmetries (samples)"])
+            + "<h2>Time per stage (s)</h2>" + _table(timings, ["stage", "seconds"])
+            + "<details><summary>Parameters</summary>" + _table(params, ["name", "value"]) + "</details>")
+
+
+def _figures_html(figures_dir: Path | None) -> str:
+    if figures_dir is None or not figures_dir.is_dir():
+        return "<p>No figures in this run (<code>--figures</code> renders them).</p>"
+    parts = []
+    for png in sorted(figures_dir.glob("*.png"), key=lambda p: (not p.name.startswith("overview"), p.name)):
+        b64 = base64.b64encode(png.read_bytes()).decode("ascii")
+        parts.append(f'<figure><img alt="{png.stem}" src="data:image/png;base64,{b64}">'
+                     f"<figcaption>{png.stem}</figcaption></figure>")
+    return "".join(parts)
+
+
+_SCRIPT = """
+const D = JSON.parse(document.getElementById('view-data').textContent);
+const view = document.getElementById('view');
+const pick = document.getElementById('scale');
+function trace(k) {
+  const common = {colorscale: D.colorscale, cmin: D.cmin, cmax: D.cmax, showscale: false};
+  if (D.kind === 'mesh') {
+    return Object.assign({type: 'mesh3d', x: D.x, y: D.y, z: D.z, i: D.i, j: D.j, k: D.k,
+      intensity: D.scales[k], intensitymode: 'cell', flatshading: false,
+      lighting: {ambient: 0.35, diffuse: 0.7, specular: 0.0}, hoverinfo: 'skip'}, common);
+  }
+  return {type: 'heatmap', z: D.scales[k], x0: D.x0, y0: D.y0, dx: D.dx, dy: D.dy, hoverinfo: 'skip',
+    colorscale: D.colorscale, zmin: D.cmin, zmax: D.cmax, showscale: false};
+}
+function layout() {
+  if (D.kind === 'mesh') {
+    return {margin: {l: 0, r: 0, t: 0, b: 0}, scene: {aspectmode: 'data',
+      camera: {eye: {x: 0.4, y: -2.4, z: 0.9}, up: {x: 0, y: 0, z: 1}},
+      xaxis: {visible: false}, yaxis: {visible: false}, zaxis: {visible: false}}};
+  }
+  return {margin: {l: 0, r: 0, t: 0, b: 0}, xaxis: {visible: false, scaleanchor: 'y'},
+    yaxis: {visible: false, autorange: D.y_down ? 'reversed' : true}, plot_bgcolor: 'white'};
+}
+function show(k) {
+  k = Math.max(0, Math.min(D.scales.length - 1, k | 0));
+  pick.value = String(k);
+  view.dataset.scale = String(k);
+  if (D.kind === 'mesh') { Plotly.restyle(view, {intensity: [D.scales[k]]}); }
+  else { Plotly.restyle(view, {z: [D.scales[k]]}); }
+}
+const start = (/scale=(\\d+)/.exec(location.hash) || [0, 0])[1] | 0;
+if (D.scales.length) {
+  Plotly.newPlot(view, [trace(Math.min(start, D.scales.length - 1))], layout(), {responsive: true})
+    .then(function () { show(start); view.dataset.ready = '1'; });
+  pick.addEventListener('change', function () { show(parseInt(pick.value, 10)); });
+}
+"""
+
+_STYLE = """
+body { font-family: sans-serif; margin: 1.5em; color: #222; }
+table { border-collapse: collapse; margin: 0.5em 0; font-size: 0.9em; }
+td, th { border: 1px solid #ccc; padding: 2px 8px; text-align: left; }
+figure { display: inline-block; margin: 0.5em; } figure img { max-width: 100%; }
+#view { width: 100%; height: 70vh; border: 1px solid #ddd; }
+"""
+
+
+def write_report(shape, result, labels, path, figures_dir=None) -> Path:
+    """Write the self-contained ``report.html`` of a run (written under a temporary name, then renamed)."""
+    from plotly.offline import get_plotlyjs
+
+    path = Path(path)
+    options = "".join(f'<option value="{k}">scale {k}: {sc.scale:.4g} ({sum(not s.void for s in sc.symmetries)} '
+                      f"symmetries)</option>" for k, sc in enumerate(result.scales))
+    data = json.dumps(_view_data(shape, result, labels), separators=(",", ":")).replace("</", "<\\/")
+    page = f"""<!DOCTYPE html>
+<html lang="en"><head><meta charset="utf-8"><title>intrinsym: {html.escape(str(result.shape.get('source')))}</title>
+<style>{_STYLE}</style>
+<script>{get_plotlyjs()}</script></head>
+<body>
+<h1>Partial intrinsic symmetries</h1>
+{_summary(shape, result)}
+<h2>View</h2>
+<p><label for="scale">Scale </label><select id="scale">{options}</select>
+ each non-void symmetry in its own colour, void ones grey, the rest light grey.</p>
+<div id="view"></div>
+<h2>Figures</h2>
+{_figures_html(Path(figures_dir) if figures_dir else None)}
+<script type="application/json" id="view-data">{data}</script>
+<script>{_SCRIPT}</script>
+</body></html>
+"""
+    tmp = path.with_name(f".{path.name}.tmp")
+    tmp.write_text(page, encoding="utf-8")
+    os.replace(tmp, path)
+    return path
