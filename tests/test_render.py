@@ -107,3 +107,38 @@ def test_import_intrinsym_loads_no_plotting_package():
             "print(sorted(m for m in ('matplotlib', 'pyvista', 'plotly', 'vtk') if m in sys.modules))")
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True).stdout
     assert out.strip() == "[]"
+
+
+def test_saved_result_reads_back_whole(tmp_path):
+    from intrinsym.detect import detect
+    from intrinsym.outputs import result_arrays, result_to_json, write_result
+    from intrinsym.outputs.result_json import read_result, shape_of_result
+    from intrinsym.shapes.generate import figures_on_base_mesh
+
+    mesh = figures_on_base_mesh(2, voxel=1.0)
+    res = detect(mesh, n_samples=300, rng=0, cache=False)
+    write_result(res, tmp_path / "r")
+    back = read_result(tmp_path / "r")
+    assert result_to_json(back) == result_to_json(res)
+    for name, arr in result_arrays(res).items():
+        np.testing.assert_array_equal(result_arrays(back)[name], arr, err_msg=name)
+    # the generator call in the result's source rebuilds the same mesh (voxel included)
+    again = shape_of_result(back)
+    np.testing.assert_array_equal(again.vertices, mesh.vertices)
+
+
+def test_render_command_draws_a_saved_result_and_refuses_a_wrong_shape(tmp_path, capsys):
+    from intrinsym.cli import main
+    from intrinsym.shapes.region2d import save_region2d
+    from intrinsym.shapes.generate import figures_on_base
+
+    assert main(["demo", "--out", str(tmp_path / "d"), "-n", "200", "-q"]) == 0
+    assert main(["render", str(tmp_path / "d"), "--report", "-q"]) == 0
+    assert (tmp_path / "d" / "figures" / "overview.png").is_file() and (tmp_path / "d" / "report.html").is_file()
+    other = tmp_path / "two.json"
+    save_region2d(figures_on_base(2), other)
+    capsys.readouterr()
+    for argv in (["render", str(tmp_path / "d"), "--shape", str(other)], ["render", str(tmp_path / "none")]):
+        code = main(argv)
+        err = capsys.readouterr().err
+        assert code == 2 and len(err.strip().splitlines()) == 1, argv

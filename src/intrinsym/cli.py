@@ -248,6 +248,18 @@ def build_parser() -> argparse.ArgumentParser:
                       help="output folder (default ./intrinsym-demo)")
     _detection_options(demo)
 
+    r = sub.add_parser(
+        "render", parents=[common],
+        help="draw a saved result: DIR/figures/ and, with --report, DIR/report.html",
+        description="Render the figures (and the report) of a result that detect or demo wrote to DIR. "
+                    "The shape is read back from the result's source (a file, or the generator call of "
+                    "the demo) unless --shape gives it.",
+    )
+    r.add_argument("folder", metavar="DIR", help="a folder written by intrinsym detect or demo")
+    r.add_argument("--shape", default=None, metavar="INPUT", help="the shape the result was computed on")
+    r.add_argument("--report", action="store_true", help="also write DIR/report.html")
+    _largest_blob_option(r)
+
     i = sub.add_parser("info", parents=[common], help="describe a shape file (size, topology)")
     i.add_argument("input", metavar="INPUT")
     _largest_blob_option(i)
@@ -333,6 +345,46 @@ def _cmd_demo(args) -> int:
     return code
 
 
+def _cmd_render(args) -> int:
+    import shutil
+    import tempfile
+
+    from .outputs.labels import shape_labels
+    from .outputs.result_json import check_shape_matches, read_result, shape_of_result
+    from .shapes import load_shape
+
+    args.figures = True
+    _check_render_installed(args)
+    folder = Path(args.folder)
+    result = read_result(folder)
+    if args.shape is not None:
+        shape = load_shape(args.shape, largest_blob=args.largest_blob)
+        check_shape_matches(shape, result)
+    else:
+        shape = shape_of_result(result, largest_blob=args.largest_blob)
+    from .render import render_figures
+
+    labels = shape_labels(shape, result)
+    tmp = Path(tempfile.mkdtemp(prefix=f".{folder.name}.render.", dir=folder))
+    try:  # everything into a temporary folder first, then moved: no half-written figures
+        render_figures(shape, result, tmp / "figures", labels=labels)
+        names = ["figures"]
+        if args.report:
+            from .render.report import write_report
+
+            write_report(shape, result, labels, tmp / "report.html", figures_dir=tmp / "figures")
+            names.append("report.html")
+        for name in names:
+            if (folder / name).is_dir():
+                shutil.rmtree(folder / name)
+            os.replace(tmp / name, folder / name)
+    finally:
+        shutil.rmtree(tmp, ignore_errors=True)
+    if not args.quiet:
+        print(f"wrote {', '.join(str(folder / n) for n in names)}")
+    return 0
+
+
 def _cmd_distances(args) -> int:
     from .distances import intrinsic_distances
     from .sampling import sample_shape
@@ -380,7 +432,7 @@ def main(argv: list[str] | None = None) -> int:
         parser.print_help(sys.stderr)
         return 2
     handler = {"demo": _cmd_demo, "detect": _cmd_detect, "distances": _cmd_distances,
-               "info": _cmd_info}[args.command]
+               "info": _cmd_info, "render": _cmd_render}[args.command]
     try:
         return handler(args)
     except InputError as exc:

@@ -161,3 +161,85 @@ def write_result(result, folder: str | os.PathLike, shape=None, *, figures: bool
     finally:
         shutil.rmtree(tmp, ignore_errors=True)
     return folder
+
+
+def read_result(folder: str | os.PathLike):
+    """The :class:`~intrinsym.results.DetectionResult` saved by :func:`write_result` in ``folder``.
+
+    Everything the later outputs need comes back (samples, voting, profiles,
+    scales with their symmetries, timings, parameters); the shape does not
+    (:func:`shape_of_result`).
+    """
+    from ..errors import InputError
+    from ..results import DetectionResult, Scale, Symmetry
+    from ..sampling import Samples
+    from ..voting.vote import Voting
+
+    folder = Path(folder)
+    try:
+        doc = json.loads((folder / "result.json").read_text())
+        arrays = np.load(folder / "result.npz")
+    except (OSError, ValueError) as exc:
+        raise InputError(f"{str(folder)!r} holds no readable result.json and result.npz ({exc})") from None
+    if doc.get("format") != FORMAT:
+        raise InputError(f"{str(folder / 'result.json')!r} is not {FORMAT}, got format {doc.get('format')!r}")
+    get = arrays.get if hasattr(arrays, "get") else (lambda k, d=None: arrays[k] if k in arrays.files else d)
+    samples = Samples(positions=arrays["positions"], spacing=float(doc["samples"]["spacing"]),
+                      face=get("face"), barycentric=get("barycentric"), vertex=get("vertex"))
+    diag = doc.get("diagnostics", {})
+    voting = Voting(pairs=arrays["pairs"], support=arrays["support"], set_ptr=arrays["set_ptr"],
+                    set_members=arrays["set_members"], representatives=arrays["representatives"],
+                    rounds=int(diag.get("voting_rounds", 0)), kept=int(diag.get("sets_kept", 0)))
+    scales = []
+    for k, sc in enumerate(doc["scales"]):
+        syms = tuple(Symmetry(samples=np.asarray(s["samples"], np.int64), void=bool(s["void"]),
+                              coverage=int(s.get("coverage", 0))) for s in sc["symmetries"])
+        scales.append(Scale(scale=float(sc["scale"]), pair_indices=arrays[f"scale{k}_pair_indices"],
+                            pairs=np.asarray(sc["pairs"], np.int64).reshape(-1, 2), points=arrays[f"scale{k}_points"],
+                            labels=arrays[f"scale{k}_labels"], symmetries=syms))
+    return DetectionResult(shape=doc["shape"], samples=samples, diameter=float(doc.get("diameter", 0.0)),
+                           voting=voting, profiles=arrays["profiles"], scale_labels=arrays["scale_labels"],
+                           scales=tuple(scales), timings=doc.get("timings_s", {}), parameters=doc["parameters"],
+                           diagnostics=diag)
+
+
+def shape_of_result(result, *, largest_blob: bool = False):
+    """Load the shape a saved result came from: its source file, or the generator call that made it."""
+    import ast
+
+    from ..errors import InputError
+    from ..shapes import generate, load_shape
+
+    source = result.shape.get("source")
+    if not source:
+        raise InputError("the result names no source shape; give it with --shape")
+    call = None
+    try:
+        call = ast.parse(source, mode="eval").body
+    except SyntaxError:
+        pass
+    if isinstance(call, ast.Call) and isinstance(call.func, ast.Name) and call.func.id in generate.GENERATORS:
+        try:
+            args = [ast.literal_eval(a) for a in call.args]
+            kwargs = {kw.arg: ast.literal_eval(kw.value) for kw in call.keywords}
+        except ValueError:
+            raise InputError(f"cannot rebuild {source!r}; give the shape with --shape") from None
+        shape = getattr(generate, call.func.id)(*args, **kwargs)
+    elif not Path(source).exists():
+        raise InputError(f"the result's source shape {source!r} is not there; give it with --shape")
+    else:
+        shape = load_shape(source, largest_blob=largest_blob)
+    check_shape_matches(shape, result)
+    return shape
+
+
+def check_shape_matches(shape, result) -> None:
+    """Refuse a shape that is not the one the result was computed on (its summary differs)."""
+    from ..errors import InputError
+
+    now, then = _py(shape.describe()), result.shape
+    keys = [k for k in ("kind", "n_vertices", "n_faces", "area") if k in then]
+    differ = [k for k in keys if not (now.get(k) == then[k] or (isinstance(then[k], float)
+                                                               and abs(now.get(k, 0) - then[k]) <= 1e-9 * abs(then[k])))]
+    if differ:
+        raise InputError(f"the shape is not the one of this result ({', '.join(f'{k}: {now.get(k)!r} vs {then[k]!r}' for k in differ)})")

@@ -37,6 +37,10 @@ def _box(P, lo, hi):
     return np.linalg.norm(np.maximum(q, 0.0), axis=-1) + np.minimum(q.max(axis=-1), 0.0)
 
 
+#: The generators whose ``source`` strings ``intrinsym render`` may call to rebuild a shape.
+GENERATORS = ("figures_on_base", "figures_on_base_mesh")
+
+
 def figures_on_base_mesh(n_figures: int = 3, spacing: float = 24.0, voxel: float = 0.6, *,
                          section: float = 1.6, base: str = "bar"):
     """A 3D version of :func:`figures_on_base`: figures of tapered, flattened tubes on a bar.
@@ -107,7 +111,9 @@ def figures_on_base_mesh(n_figures: int = 3, spacing: float = 24.0, voxel: float
     # marching cubes would emit zero-area triangles
     verts, faces, _, _ = marching_cubes(sdf, level=1e-3 * voxel, spacing=(voxel, voxel, voxel))
     verts = verts + np.array([xs[0], ys[0], zs[0]])
-    options = "" if (section == 1.6 and base == "bar") else f", section={section}, base={base!r}"
+    # the call that rebuilds this mesh (intrinsym render reads it back): every argument not at its default
+    given = dict(spacing=(spacing, 24.0), voxel=(voxel, 0.6), section=(section, 1.6), base=(base, "bar"))
+    options = "".join(f", {k}={v!r}" for k, (v, default) in given.items() if v != default)
     return Mesh.from_arrays(verts, faces.astype(np.int64),
                             source=f"figures_on_base_mesh(n_figures={n_figures}{options})")
 
@@ -175,8 +181,9 @@ def figures_on_base(n_figures: int = 3, spacing: float = 24.0, base_depth: tuple
     region = shapely.simplify(region, 1e-9)
     outer = np.asarray(region.exterior.coords)[:-1]
     holes = [np.asarray(r.coords)[:-1] for r in region.interiors]
-    return Region2D.from_polygon(outer, holes,
-                                 source=f"figures_on_base(n_figures={n_figures}, base_depth=({thin}, {thick}))")
+    options = "" if spacing == 24.0 else f", spacing={spacing!r}"
+    return Region2D.from_polygon(outer, holes, source=f"figures_on_base(n_figures={n_figures}{options}, "
+                                                      f"base_depth=({thin}, {thick}))")
 
 
 def figure_index(points: np.ndarray, n_figures: int = 3, spacing: float = 24.0, voxel: float | None = None) -> np.ndarray:
