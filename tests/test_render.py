@@ -95,6 +95,19 @@ def test_cli_figures_flag_writes_them(tmp_path):
     assert "overview.png" in figs and "scale_00.png" in figs
 
 
+def test_views_stand_on_the_axis_asked_for():
+    from intrinsym.render.figures import view_directions
+
+    for up, axis in (("z", 2), ("y", 1), ("-x", 0)):
+        views = view_directions(up)
+        assert len(views) == 3
+        for direction, u in views:
+            assert np.isclose(np.linalg.norm(direction), 1.0) and abs(u[axis]) == 1.0
+            assert direction @ u < 0.6  # looking at the shape from the side or above at an angle, not from the top
+    with pytest.raises(ValueError, match="up must be"):
+        view_directions("w")
+
+
 def test_face_labels_follow_the_majority_of_corners():
     from intrinsym.render.figures import face_labels
 

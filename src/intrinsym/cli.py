@@ -106,9 +106,16 @@ def _detection_options(p: argparse.ArgumentParser) -> None:
     p.add_argument("--figures", action="store_true",
                    help="also write DIR/figures/: a PNG per scale, an overview strip, the pairs and some "
                         "profiles (needs: pip install 'intrinsym[render]')")
+    _up_option(p)
     p.add_argument("--report", action="store_true",
                    help="also write DIR/report.html: summary, figures and an interactive view, one file "
                         "usable offline (needs: pip install 'intrinsym[render]')")
+
+
+def _up_option(p: argparse.ArgumentParser) -> None:
+    p.add_argument("--up", default="z", choices=("x", "y", "z", "-x", "-y", "-z"),
+                   help="meshes: the axis that points up in the figures (default z, as TOSCA and the "
+                        "Princeton benchmark; y for SCAPE or FAUST)")
 
 
 def _distance_options(p: argparse.ArgumentParser) -> None:
@@ -155,7 +162,7 @@ def _run_detection(shape, args, folder: Path) -> int:
         raise InputError(f"--method {args.method} applies to meshes; this is a 2D region")
     result = detect(shape, n_samples=args.samples, rng=args.seed, distance_method=args.method,
                     workers=args.workers, cache=not args.no_cache, **params)
-    write_result(result, folder, shape=shape, figures=args.figures, report=args.report)
+    write_result(result, folder, shape=shape, figures=args.figures, report=args.report, up=args.up)
     if not args.quiet:
         print(summary(result, folder))
     return 0
@@ -258,6 +265,7 @@ def build_parser() -> argparse.ArgumentParser:
     r.add_argument("folder", metavar="DIR", help="a folder written by intrinsym detect or demo")
     r.add_argument("--shape", default=None, metavar="INPUT", help="the shape the result was computed on")
     r.add_argument("--report", action="store_true", help="also write DIR/report.html")
+    _up_option(r)
     _largest_blob_option(r)
 
     i = sub.add_parser("info", parents=[common], help="describe a shape file (size, topology)")
@@ -367,7 +375,7 @@ def _cmd_render(args) -> int:
     labels = shape_labels(shape, result)
     tmp = Path(tempfile.mkdtemp(prefix=f".{folder.name}.render.", dir=folder))
     try:  # everything into a temporary folder first, then moved: no half-written figures
-        render_figures(shape, result, tmp / "figures", labels=labels)
+        render_figures(shape, result, tmp / "figures", labels=labels, up=args.up)
         names = ["figures"]
         if args.report:
             from .render.report import write_report

@@ -111,7 +111,7 @@ def write_scale_meshes(mesh, result, labels, folder: Path) -> list[Path]:
 
 
 def write_result(result, folder: str | os.PathLike, shape=None, *, figures: bool = False,
-                 report: bool = False) -> Path:
+                 report: bool = False, up: str = "z") -> Path:
     """Write ``folder/result.json`` and ``folder/result.npz`` atomically.
 
     With ``shape`` (the Mesh or Region2D the result came from), result.npz
@@ -143,7 +143,7 @@ def write_result(result, folder: str | os.PathLike, shape=None, *, figures: bool
             if figures:
                 from ..render import render_figures
 
-                render_figures(shape, result, tmp / "figures", labels=labels)
+                render_figures(shape, result, tmp / "figures", labels=labels, up=up)
                 names.insert(0, "figures")
             if report:
                 from ..render.report import write_report

@@ -82,30 +82,36 @@ def _region_scale_figures(shape, labels, result, folder: Path) -> list[Path]:
 
 def _mesh_plotter(shape, window):
     import pyvista as pv
+    from vtkmodules.vtkCommonCore import vtkLogger
 
     pv.OFF_SCREEN = True
+    # offscreen rendering needs no X server; VTK still warns that none answers on every window
+    vtkLogger.SetStderrVerbosity(vtkLogger.VERBOSITY_ERROR)
     faces = np.hstack([np.full((len(shape.faces), 1), 3), np.asarray(shape.faces)]).ravel()
     return pv, pv.PolyData(np.asarray(shape.vertices, np.float64), faces)
 
 
-def view_directions(points: np.ndarray) -> list[tuple[np.ndarray, np.ndarray]]:
-    """Three (direction, up) camera pairs from the shape's principal axes e1 >= e2 >= e3.
+#: Unit vectors of the axis names ``up`` may take.
+AXES = {"x": (1.0, 0.0, 0.0), "y": (0.0, 1.0, 0.0), "z": (0.0, 0.0, 1.0)}
 
-    Along e3 (the broadest silhouette: a quadruped from the side, a human
-    from the front), along e2 (from above or the front), and an oblique
-    view; "up" is e2 (e3 for the second), signed so that its largest
-    coordinate is positive (the input's own up, for most files).
+
+def view_directions(up: str = "z") -> list[tuple[np.ndarray, np.ndarray]]:
+    """Three (direction from the centre to the camera, up) pairs: oblique, front, side.
+
+    The shapes of this field mostly stand along z (TOSCA, the Princeton
+    benchmark, the generated scenes); ``up`` names another axis (``"y"`` for
+    SCAPE or FAUST). Principal axes were tried first and dropped: a centaur
+    with its arms spread is flattest from above, so its "broadest" view
+    looked down on it.
     """
-    X = np.asarray(points, np.float64)
-    _, vecs = np.linalg.eigh(np.cov((X - X.mean(axis=0)).T))
-    e3, e2, e1 = vecs[:, 0], vecs[:, 1], vecs[:, 2]
-
-    def signed(v):
-        return v if v[np.argmax(np.abs(v))] > 0 else -v
-
-    e2, e3 = signed(e2), signed(e3)
-    oblique = e3 + 0.8 * e1 + 0.5 * e2
-    return [(e3, e2), (e2, e3), (oblique / np.linalg.norm(oblique), e2)]
+    if up.lstrip("-") not in AXES:
+        raise ValueError(f"up must be one of x, y, z (or -x, -y, -z), got {up!r}")
+    u = np.asarray(AXES[up.lstrip("-")]) * (-1.0 if up.startswith("-") else 1.0)
+    # two horizontal axes completing a right-handed frame (front = -b, side = +a)
+    a = np.roll(np.abs(u), 1)
+    b = np.cross(u, a)
+    views = [0.8 * a - 1.0 * b + 0.6 * u, -b + 0.15 * u, a + 0.15 * u]
+    return [(v / np.linalg.norm(v), u) for v in views]
 
 
 def face_labels(faces: np.ndarray, vertex_labels: np.ndarray) -> np.ndarray:
@@ -122,10 +128,10 @@ def face_labels(faces: np.ndarray, vertex_labels: np.ndarray) -> np.ndarray:
     return out
 
 
-def _mesh_views(pv, poly, colors, window=(420, 420), views=None) -> list[np.ndarray]:
+def _mesh_views(pv, poly, colors, views, window=(420, 420)) -> list[np.ndarray]:
     """Offscreen renders of ``poly`` with per-face ``colors`` (F x 3 uint8), one per view."""
     images = []
-    for direction, up in (views or view_directions(poly.points)):
+    for direction, up in views:
         pl = pv.Plotter(off_screen=True, window_size=window)
         pl.disable_anti_aliasing()  # no silhouette pixels blended with the background into other colours
         pl.set_background("white")
@@ -145,12 +151,12 @@ def _face_colors(shape, labels, k, scale):
     return label_colors(face_labels(shape.faces, labels.labels[k]), _void(scale))
 
 
-def _mesh_scale_figures(shape, labels, result, folder: Path) -> list[Path]:
+def _mesh_scale_figures(shape, labels, result, folder: Path, up: str) -> list[Path]:
     plt = _matplotlib()
     pv, poly = _mesh_plotter(shape, None)
     paths = []
     for k, scale in enumerate(result.scales):
-        views = _mesh_views(pv, poly, _face_colors(shape, labels, k, scale))
+        views = _mesh_views(pv, poly, _face_colors(shape, labels, k, scale), view_directions(up))
         fig, axes = plt.subplots(1, len(views), figsize=(4 * len(views), 4.3))
         for ax, img in zip(np.atleast_1d(axes), views):
             ax.imshow(img, interpolation="nearest")
@@ -160,21 +166,23 @@ def _mesh_scale_figures(shape, labels, result, folder: Path) -> list[Path]:
     return paths
 
 
-def _overview(shape, labels, result, folder: Path) -> Path:
-    """All scales in one strip, largest first (Fig. 1)."""
+def _overview(shape, labels, result, folder: Path, up: str) -> Path:
+    """All scales, largest first, in rows of at most eight (Fig. 1)."""
     plt = _matplotlib()
     n = max(len(result.scales), 1)
-    fig, axes = plt.subplots(1, n, figsize=(2.6 * n, 3.0), squeeze=False)
+    cols = min(n, 8)
+    rows = -(-n // cols)
+    fig, axes = plt.subplots(rows, cols, figsize=(2.6 * cols, 3.0 * rows), squeeze=False)
     if shape.kind == "mesh":
         pv, poly = _mesh_plotter(shape, None)
-    for k, ax in enumerate(axes[0]):
+    for k, ax in enumerate(axes.ravel()):
         ax.set_axis_off()
         if k >= len(result.scales):
             continue
         scale = result.scales[k]
         if shape.kind == "mesh":
-            first = view_directions(poly.points)[:1]
-            ax.imshow(_mesh_views(pv, poly, _face_colors(shape, labels, k, scale), (300, 300), first)[0],
+            first = view_directions(up)[:1]
+            ax.imshow(_mesh_views(pv, poly, _face_colors(shape, labels, k, scale), first, (300, 300))[0],
                       interpolation="nearest")
         else:
             _region_show(ax, shape, labels, k, scale)
@@ -227,13 +235,14 @@ def _profiles(result, folder: Path, per_scale: int = 3, rng=0) -> Path:
     return _save(fig, folder / "profiles.png", plt)
 
 
-def render_figures(shape, result, folder, labels=None) -> list[Path]:
+def render_figures(shape, result, folder, labels=None, *, up: str = "z") -> list[Path]:
     """Write the figures of a run into ``folder`` (created); returns their paths.
 
     ``scale_KK.png`` per scale, ``overview.png`` (all scales, largest
     first), ``pairs.png`` (symmetric pairs coloured by scale cluster) and
     ``profiles.png`` (a few IDPs of each scale). ``labels``: the run's
     :class:`~intrinsym.outputs.ShapeLabels` (computed when not given).
+    ``up``: meshes, the axis that points up in the views (:func:`view_directions`).
     """
     from ..outputs.labels import shape_labels
 
@@ -241,10 +250,11 @@ def render_figures(shape, result, folder, labels=None) -> list[Path]:
     folder.mkdir(parents=True, exist_ok=True)
     labels = shape_labels(shape, result) if labels is None else labels
     if shape.kind == "mesh":
-        paths = _mesh_scale_figures(shape, labels, result, folder)
+        view_directions(up)  # a bad axis name fails before any rendering
+        paths = _mesh_scale_figures(shape, labels, result, folder, up)
     else:
         paths = _region_scale_figures(shape, labels, result, folder)
-    paths.append(_overview(shape, labels, result, folder))
+    paths.append(_overview(shape, labels, result, folder, up))
     paths.append(_pairs(shape, result, folder))
     paths.append(_profiles(result, folder))
     return paths
