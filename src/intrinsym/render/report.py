@@ -80,15 +80,20 @@ def _table(rows, header) -> str:
 
 def _summary(shape, result) -> str:
     d = result.shape
-    scales = [(k, f"{sc.scale:.4g}", len(sc.pairs), len(sc.points),
-               ", ".join(f"{len(sym.samples)}{' (void)' if sym.void else ''}" for sym in sc.symmetries))
+    def symmetries(sc):
+        sizes = ", ".join(str(len(sym.samples)) for sym in sc.symmetries if not sym.void) or "none"
+        void = [len(sym.samples) for sym in sc.symmetries if sym.void]
+        return sizes + (f"; {len(void)} void ({sum(void)} samples)" if void else "")
+
+    scales = [(k, f"{sc.scale:.4g}", len(sc.pairs), len(sc.points), symmetries(sc))
               for k, sc in enumerate(result.scales)]
     timings = [(name, f"{value:.2f}") for name, value in result.timings.items()]
     params = [(name, json.dumps(value)) for name, value in sorted(result.parameters.items())]
     return (f"<p><b>{html.escape(str(d.get('kind')))}</b> {html.escape(str(d.get('source')))}: "
             f"{len(result.samples.positions)} samples, {len(result.voting.pairs)} symmetric pairs in "
             f"{result.voting.kept} voted sets, {len(result.scales)} scales (largest first).</p>"
-            + _table(scales, ["scale", "value (median pair width)", "pairs", "samples", "symmetries (samples)"])
+            + _table(scales, ["scale", "value (median pair width)", "pairs", "samples",
+                             "symmetries (samples each)"])
             + "<h2>Time per stage (s)</h2>" + _table(timings, ["stage", "seconds"])
             + "<details><summary>Parameters</summary>" + _table(params, ["name", "value"]) + "</details>")
 
@@ -113,7 +118,7 @@ function trace(k) {
   if (D.kind === 'mesh') {
     return Object.assign({type: 'mesh3d', x: D.x, y: D.y, z: D.z, i: D.i, j: D.j, k: D.k,
       intensity: D.scales[k], intensitymode: 'cell', flatshading: false,
-      lighting: {ambient: 0.35, diffuse: 0.7, specular: 0.0}, hoverinfo: 'skip'}, common);
+      lighting: {ambient: 0.6, diffuse: 0.5, specular: 0.0}, hoverinfo: 'skip'}, common);
   }
   return {type: 'heatmap', z: D.scales[k], x0: D.x0, y0: D.y0, dx: D.dx, dy: D.dy, hoverinfo: 'skip',
     colorscale: D.colorscale, zmin: D.cmin, zmax: D.cmax, showscale: false};
