@@ -190,11 +190,56 @@ def _overview(shape, labels, result, folder: Path, up: str) -> Path:
     return _save(fig, folder / "overview.png", plt)
 
 
-def _pairs(shape, result, folder: Path) -> Path:
-    """Symmetric pairs as segments coloured by scale cluster (Fig. 7, 8); 3D drawn in the x-z plane."""
+def _mesh_pairs(shape, result, folder: Path, up: str, per_scale: int = 60, rng=0) -> Path:
+    """Symmetric pairs as straight segments over the mesh, coloured by scale cluster (Fig. 7, 8).
+
+    At most ``per_scale`` pairs of each scale (a random choice), so the
+    mesh stays visible; the mesh is drawn light and half transparent.
+    """
+    from .._rng import as_generator
+
     plt = _matplotlib()
-    P = np.asarray(result.samples.positions)
-    xy = P[:, [0, 1]] if P.shape[1] == 2 else P[:, [0, 2]]
+    pv, poly = _mesh_plotter(shape, None)
+    gen = as_generator(rng)
+    P = np.asarray(result.samples.positions, np.float64)
+    images = []
+    for direction, u in view_directions(up)[:2]:
+        pl = pv.Plotter(off_screen=True, window_size=(640, 640))
+        pl.disable_anti_aliasing()
+        pl.set_background("white")
+        pl.add_mesh(poly, color=(0.8, 0.8, 0.8), opacity=0.5, smooth_shading=True, specular=0.0)
+        for k, scale in enumerate(result.scales):
+            pick = scale.pairs if len(scale.pairs) <= per_scale else scale.pairs[
+                gen.choice(len(scale.pairs), per_scale, replace=False)]
+            if len(pick) == 0:
+                continue
+            # lines only (points given alone would also be drawn, as dots)
+            lines = pv.PolyData(P, lines=np.column_stack([np.full(len(pick), 2), pick]).ravel())
+            pl.add_mesh(lines, color=PALETTE[k % len(PALETTE)] / 255.0, line_width=1.5)
+        pl.camera.focal_point = poly.center
+        pl.camera.position = tuple(np.asarray(poly.center) + direction * poly.length)
+        pl.camera.up = tuple(u)
+        pl.reset_camera()
+        images.append(pl.screenshot(return_img=True))
+        pl.close()
+    fig, axes = plt.subplots(1, len(images), figsize=(6 * len(images), 6.3))
+    for ax, img in zip(np.atleast_1d(axes), images):
+        ax.imshow(img, interpolation="nearest")
+        ax.set_axis_off()
+    handles = [plt.Line2D([], [], color=PALETTE[k % len(PALETTE)] / 255.0, label=f"scale {k}")
+               for k in range(len(result.scales))]
+    if handles:
+        fig.legend(handles=handles, loc="lower center", ncol=min(len(handles), 8), fontsize=7, frameon=False)
+    fig.suptitle(f"symmetric pairs by scale cluster (at most {per_scale} per scale)", fontsize=10)
+    return _save(fig, folder / "pairs.png", plt)
+
+
+def _pairs(shape, result, folder: Path, up: str = "z") -> Path:
+    """Symmetric pairs as segments coloured by scale cluster (Fig. 7, 8)."""
+    if shape.kind == "mesh":
+        return _mesh_pairs(shape, result, folder, up)
+    plt = _matplotlib()
+    xy = np.asarray(result.samples.positions)
     fig, ax = plt.subplots(figsize=(7, 7 * np.ptp(xy[:, 1]) / max(np.ptp(xy[:, 0]), 1e-12) + 0.5))
     ax.scatter(xy[:, 0], xy[:, 1], s=2, color="0.75", zorder=1)
     from matplotlib.collections import LineCollection
@@ -203,7 +248,7 @@ def _pairs(shape, result, folder: Path) -> Path:
         seg = np.stack([xy[scale.pairs[:, 0]], xy[scale.pairs[:, 1]]], axis=1)
         ax.add_collection(LineCollection(seg, colors=[PALETTE[k % len(PALETTE)] / 255.0], linewidths=0.4,
                                          alpha=0.5, label=f"scale {k}"))
-    if P.shape[1] == 2 and getattr(shape, "pixel_count", None) is not None:
+    if shape.pixel_count is not None:
         ax.invert_yaxis()  # image coordinates: y = row grows downwards
     ax.set_aspect("equal")
     ax.set_axis_off()
@@ -255,6 +300,6 @@ def render_figures(shape, result, folder, labels=None, *, up: str = "z") -> list
     else:
         paths = _region_scale_figures(shape, labels, result, folder)
     paths.append(_overview(shape, labels, result, folder, up))
-    paths.append(_pairs(shape, result, folder))
+    paths.append(_pairs(shape, result, folder, up))
     paths.append(_profiles(result, folder))
     return paths
