@@ -128,22 +128,33 @@ def face_labels(faces: np.ndarray, vertex_labels: np.ndarray) -> np.ndarray:
     return out
 
 
+def _plotter(pv, window):
+    pl = pv.Plotter(off_screen=True, window_size=window)
+    pl.disable_anti_aliasing()  # no silhouette pixels blended with the background into other colours
+    pl.set_background("white")
+    return pl
+
+
+def _shoot(pl, poly, direction, up) -> np.ndarray:
+    """Look at ``poly`` from ``direction`` with ``up`` up; the picture, and the plotter closed."""
+    pl.camera.focal_point = poly.center
+    pl.camera.position = tuple(np.asarray(poly.center) + direction * poly.length)
+    pl.camera.up = tuple(up)
+    pl.reset_camera()
+    img = pl.screenshot(return_img=True)
+    pl.close()
+    return img
+
+
 def _mesh_views(pv, poly, colors, views, window=(420, 420)) -> list[np.ndarray]:
     """Offscreen renders of ``poly`` with per-face ``colors`` (F x 3 uint8), one per view."""
     images = []
     for direction, up in views:
-        pl = pv.Plotter(off_screen=True, window_size=window)
-        pl.disable_anti_aliasing()  # no silhouette pixels blended with the background into other colours
-        pl.set_background("white")
+        pl = _plotter(pv, window)
         # smooth normals, flat colours: shading shows the form, each face keeps its symmetry's colour
         pl.add_mesh(poly, scalars=colors, rgb=True, preference="cell", smooth_shading=True, specular=0.0,
                     ambient=0.25, diffuse=0.75)
-        pl.camera.focal_point = poly.center
-        pl.camera.position = tuple(np.asarray(poly.center) + direction * poly.length)
-        pl.camera.up = tuple(up)
-        pl.reset_camera()
-        images.append(pl.screenshot(return_img=True))
-        pl.close()
+        images.append(_shoot(pl, poly, direction, up))
     return images
 
 
@@ -204,9 +215,7 @@ def _mesh_pairs(shape, result, folder: Path, up: str, per_scale: int = 60, rng=0
     P = np.asarray(result.samples.positions, np.float64)
     images = []
     for direction, u in view_directions(up)[:2]:
-        pl = pv.Plotter(off_screen=True, window_size=(640, 640))
-        pl.disable_anti_aliasing()
-        pl.set_background("white")
+        pl = _plotter(pv, (640, 640))
         pl.add_mesh(poly, color=(0.8, 0.8, 0.8), opacity=0.5, smooth_shading=True, specular=0.0)
         for k, scale in enumerate(result.scales):
             pick = scale.pairs if len(scale.pairs) <= per_scale else scale.pairs[
@@ -216,12 +225,7 @@ def _mesh_pairs(shape, result, folder: Path, up: str, per_scale: int = 60, rng=0
             # lines only (points given alone would also be drawn, as dots)
             lines = pv.PolyData(P, lines=np.column_stack([np.full(len(pick), 2), pick]).ravel())
             pl.add_mesh(lines, color=PALETTE[k % len(PALETTE)] / 255.0, line_width=1.5)
-        pl.camera.focal_point = poly.center
-        pl.camera.position = tuple(np.asarray(poly.center) + direction * poly.length)
-        pl.camera.up = tuple(u)
-        pl.reset_camera()
-        images.append(pl.screenshot(return_img=True))
-        pl.close()
+        images.append(_shoot(pl, poly, direction, u))
     fig, axes = plt.subplots(1, len(images), figsize=(6 * len(images), 6.3))
     for ax, img in zip(np.atleast_1d(axes), images):
         ax.imshow(img, interpolation="nearest")
