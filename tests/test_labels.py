@@ -160,3 +160,29 @@ def test_demo_result_holds_pixel_labels(tmp_path):
     inside = near[under] >= 0
     assert inside.mean() > 0.8
     np.testing.assert_array_equal(near[under][inside], np.arange(len(pos))[inside])
+
+
+def test_pair_recall_counts_ground_truth_pairs_a_detected_pair_matches():
+    from intrinsym.evaluation import pair_recall, symmetric_feature_pairs
+    from intrinsym.outputs.labels import samples_within
+
+    V, F = _grid_mesh(21)
+    mesh = Mesh.from_arrays(V, F)
+    faces = np.arange(0, len(F), 37)
+    P = np.array([_inside_face(V, F, f) for f in faces])
+    # orbits: a reflection pair, a point on the axis, a 3-orbit (3 pairs)
+    # feature points on a corner of some samples' faces: a sample is then within one edge (0.05)
+    feature = F[faces[[0, 5, 10, 15, 20, 21]], 0]
+    gt = symmetric_feature_pairs([[0, 1], [2], [3, 4, 5]])
+    np.testing.assert_array_equal(gt, [[0, 1], [3, 4], [3, 5], [4, 5]])
+    near = samples_within(mesh, SimpleNamespace(positions=P, face=faces), feature, 0.12)
+    # within the radius, and only those: graph paths are at least Euclidean, at most ~sqrt(2) longer on a grid
+    for f, s in zip(feature, near):
+        d = np.linalg.norm(P - V[f], axis=1)
+        assert s <= set(np.flatnonzero(d <= 0.12 + 1e-12)) and set(np.flatnonzero(d <= 0.12 / 1.5)) <= s
+    a, b = next(iter(near[0])), next(iter(near[1]))
+    c, e = next(iter(near[3])), next(iter(near[5]))
+    res = _result(P, [], face=faces, spacing=0.06)
+    res.voting = SimpleNamespace(pairs=np.array([[min(a, b), max(a, b)], [e, c]]))
+    assert pair_recall(mesh, res, feature, gt, tolerance=2.0) == pytest.approx(2 / 4)
+    assert pair_recall(mesh, res, feature, gt, tolerance=2.0, pairs=np.zeros((0, 2), int)) == 0.0

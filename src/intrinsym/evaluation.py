@@ -28,3 +28,48 @@ def best_match(result, truth: np.ndarray, *, max_scale: float | None = None, inc
             if v > best[0]:
                 best = (v, k, j)
     return best
+
+
+def symmetric_feature_pairs(orbits) -> np.ndarray:
+    """Ground-truth symmetric pairs of feature points from orbits (``.sym.info`` lines).
+
+    Two entries: a reflection pair. One entry: a point on the axis, no
+    pair. More: a rotational orbit, every two of whose points are related
+    by some power of the rotation, so all of its pairs count.
+    Returns (k, 2) int64 pairs of feature-point indices.
+    """
+    out = []
+    for orbit in orbits:
+        orbit = [int(v) for v in orbit]
+        out += [(orbit[a], orbit[b]) for a in range(len(orbit)) for b in range(a + 1, len(orbit))]
+    return np.array(out, np.int64).reshape(-1, 2)
+
+
+def pair_recall(mesh, result, feature_vertices, feature_pairs, *, tolerance: float = 2.0, pairs=None) -> float:
+    """Share of ground-truth symmetric feature pairs matched by a detected pair.
+
+    A ground-truth pair of feature points (p, q) is matched when some
+    detected sample pair (i, j) has i within ``tolerance`` sample spacings
+    of p and j of q (or the other way round), distances measured
+    intrinsically over the mesh (:func:`~intrinsym.outputs.labels.samples_within`).
+
+    Parameters
+    ----------
+    mesh : the Mesh the result was computed on.
+    result : its DetectionResult.
+    feature_vertices : (F,) vertex index of each feature point.
+    feature_pairs : (k, 2) indices into ``feature_vertices``.
+    tolerance : in sample spacings h.
+    pairs : (m, 2) sample pairs to score (default: all symmetric pairs Phi).
+    """
+    from .outputs.labels import samples_within
+
+    pairs = result.voting.pairs if pairs is None else np.asarray(pairs)
+    if len(feature_pairs) == 0:
+        return float("nan")
+    near = samples_within(mesh, result.samples, np.asarray(feature_vertices), tolerance * result.samples.spacing)
+    detected = {(int(a), int(b)) for a, b in pairs} | {(int(b), int(a)) for a, b in pairs}
+    hits = 0
+    for p, q in np.asarray(feature_pairs):
+        hits += any((i, j) in detected for i in near[p] for j in near[q])
+    return hits / len(feature_pairs)

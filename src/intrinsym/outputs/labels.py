@@ -21,7 +21,7 @@ import numpy as np
 import scipy.sparse as sp
 from scipy.sparse.csgraph import dijkstra
 
-__all__ = ["ShapeLabels", "sample_labels", "shape_labels"]
+__all__ = ["ShapeLabels", "sample_labels", "samples_within", "shape_labels"]
 
 #: Label of an element whose nearest sample is in no symmetry of the scale.
 NOT_IN_SCALE = -1
@@ -191,3 +191,11 @@ def shape_labels(shape, result, *, grid_step: float | None = None, radius: float
     full = np.full((len(result.scales), rows * cols), OUTSIDE, np.int32)
     full[:, inside] = labels
     return ShapeLabels("pixel", full_nearest, full, grid_origin=origin, grid_step=step, grid_shape=(rows, cols))
+
+
+def samples_within(mesh, samples, vertices: np.ndarray, radius: float) -> list[set]:
+    """For each vertex, the samples within ``radius`` of it (graph distance over the mesh, as above)."""
+    graph, n_v, _ = _mesh_graph(mesh, samples)
+    dist = dijkstra(graph, directed=False, indices=np.asarray(vertices, np.int64), limit=radius)
+    dist = np.atleast_2d(dist)[:, n_v:]
+    return [set(np.flatnonzero(np.isfinite(row)).tolist()) for row in dist]
