@@ -68,25 +68,26 @@ def main() -> None:
     args = ap.parse_args()
     _log.set_progress(False)
     print(f"`python {' '.join(sys.argv)}`, {time.strftime('%Y-%m-%d')}\n")
-    print("| shape | feature pairs | recall, Phi | recall, random pairs | pairs | scales |")
-    print("|---|---:|---:|---:|---:|---:|")
+    print("| shape | samples | feature pairs | recall, Phi | recall, random pairs | pairs | scales |")
+    print("|---|---:|---:|---:|---:|---:|---:|")
     found = []
     for name, path, vertices, orbits in cases(Path(args.data), args.only):
         if not path.exists():
-            print(f"| {name} (absent) | | | | | |")
+            print(f"| {name} (absent) | | | | | | |")
             continue
         mesh = load_shape(path)
         gt = symmetric_feature_pairs(orbits)
         gt = gt[(gt < len(vertices)).all(axis=1)]
-        res = detect(mesh, rng=args.seed)
+        # 3,000 samples (the paper's), or one per vertex on the few smaller meshes
+        res = detect(mesh, n_samples=min(3000, mesh.sample_capacity()), rng=args.seed)
         rec = pair_recall(mesh, res, vertices, gt, tolerance=args.tolerance)
         n = len(res.samples.positions)
         rng = np.random.default_rng(args.seed)
         rand = rng.integers(0, n, size=(len(res.voting.pairs), 2))
         chance = pair_recall(mesh, res, vertices, gt, tolerance=args.tolerance, pairs=rand[rand[:, 0] != rand[:, 1]])
         found.append((rec, chance))
-        print(f"| {name} | {len(gt)} | {rec:.2f} | {chance:.2f} | {len(res.voting.pairs):,} | {len(res.scales)} |",
-              flush=True)
+        print(f"| {name} | {n:,} | {len(gt)} | {rec:.2f} | {chance:.2f} | {len(res.voting.pairs):,} | "
+              f"{len(res.scales)} |", flush=True)
     if found:
         r = np.array(found)
         print(f"\n- mean recall {r[:, 0].mean():.2f} (random pairs {r[:, 1].mean():.2f}) over {len(r)} meshes, "

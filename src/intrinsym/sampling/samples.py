@@ -69,10 +69,10 @@ def _check_count(n, shape) -> int:
         raise InputError(f"need at least 2 samples, got {n}")
     cap = int(shape.sample_capacity())
     if n > cap:
-        what = "vertices" if shape.kind == "mesh" else "foreground pixels"
+        what = "vertex" if shape.kind == "mesh" else "foreground pixel"
         raise InputError(
             f"asked for {n} samples but the {shape.kind} can hold at most {cap} "
-            f"(one per {what[:-1]}); ask for {cap} or fewer"
+            f"(one per {what}); ask for {cap} or fewer"
         )
     return n
 
