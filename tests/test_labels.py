@@ -186,3 +186,26 @@ def test_pair_recall_counts_ground_truth_pairs_a_detected_pair_matches():
     res.voting = SimpleNamespace(pairs=np.array([[min(a, b), max(a, b)], [e, c]]))
     assert pair_recall(mesh, res, feature, gt, tolerance=2.0) == pytest.approx(2 / 4)
     assert pair_recall(mesh, res, feature, gt, tolerance=2.0, pairs=np.zeros((0, 2), int)) == 0.0
+
+
+def test_map_agreement_confirms_the_pairs_a_dense_map_maps():
+    from intrinsym.evaluation import map_agreement
+
+    n = 21
+    V, F = _grid_mesh(n)
+    mesh = Mesh.from_arrays(V, F)
+    idx = np.arange(n * n).reshape(n, n)
+    mirror = idx[:, ::-1].ravel()  # x -> 1 - x on the grid
+    # samples on grid vertices, in mirror pairs (vertex v and mirror[v]), each on a face around its vertex
+    left = idx[2:19:4, 2:9:3].ravel()
+    verts = np.concatenate([left, mirror[left]])
+    faces = np.array([np.flatnonzero((F == v).any(axis=1))[0] for v in verts])
+    res = _result(V[verts], [], face=faces, spacing=0.06)
+    res.samples.vertex = verts
+    k = len(left)
+    good = np.stack([np.arange(k), np.arange(k) + k], 1)
+    assert map_agreement(mesh, res, mirror, good, tolerance=2.0) == 1.0
+    assert map_agreement(mesh, res, mirror, good[:, ::-1], tolerance=2.0) == 1.0
+    # a sample paired with its neighbour's mirror image, 3 or more grid steps (>= 0.15 = 2.5 h) away: not confirmed
+    shifted = np.stack([np.arange(k - 1), np.arange(1, k) + k], 1)
+    assert map_agreement(mesh, res, mirror, shifted, tolerance=2.0) == 0.0

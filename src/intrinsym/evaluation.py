@@ -73,3 +73,20 @@ def pair_recall(mesh, result, feature_vertices, feature_pairs, *, tolerance: flo
     for p, q in np.asarray(feature_pairs):
         hits += any((i, j) in detected for i in near[p] for j in near[q])
     return hits / len(feature_pairs)
+
+
+def map_agreement(mesh, result, symmetry_map, pairs, *, tolerance: float = 2.0) -> float:
+    """Share of sample pairs (i, j) that a dense ground-truth symmetry map confirms.
+
+    ``symmetry_map[v]`` is the image of vertex v. Pair (i, j) agrees when
+    sample j lies within ``tolerance`` sample spacings (over the mesh) of the
+    image of sample i's nearest vertex.
+    """
+    from .outputs.labels import samples_within
+
+    pairs = np.asarray(pairs).reshape(-1, 2)
+    if len(pairs) == 0:
+        return float("nan")
+    images = np.asarray(symmetry_map)[np.asarray(result.samples.vertex)[pairs[:, 0]]]
+    near = samples_within(mesh, result.samples, images, tolerance * result.samples.spacing)
+    return float(np.mean([int(j) in s for (_, j), s in zip(pairs, near)]))
