@@ -6,8 +6,9 @@ Usage::
 
 For each KIDS mesh: pair (i, j) agrees when sample j lies within
 ``tolerance`` sample spacings (over the mesh) of the map's image of sample
-i's nearest vertex. Scored for the largest scale's pairs, for all of Phi,
-and for as many random sample pairs (chance). Prints a Markdown table.
+i's nearest vertex. Scored for the largest scale's pairs, for the scale
+that agrees best (of those with at least 100 pairs), for all of Phi, and
+for as many random sample pairs (chance). Prints a Markdown table.
 """
 
 from __future__ import annotations
@@ -40,8 +41,9 @@ def main() -> None:
         print("KIDS ground truth absent")
         return
     sym = np.loadtxt(sym_file, dtype=np.int64)
-    print("| mesh | largest scale: pairs, agreement | Phi: pairs, agreement | random pairs | scales |")
-    print("|---|---:|---:|---:|---:|")
+    print("| mesh | largest scale: pairs, agreement | best scale: index, pairs, agreement | Phi: pairs, agreement "
+          "| random pairs | scales |")
+    print("|---|---:|---:|---:|---:|---:|")
     for path in sorted((data / "3d/kids").glob("*.off")):
         mesh = load_shape(path)
         res = detect(mesh, rng=args.seed)
@@ -49,8 +51,11 @@ def main() -> None:
         phi = res.voting.pairs
         rand = np.random.default_rng(args.seed).integers(0, len(res.samples.positions), size=(len(phi), 2))
         scores = [map_agreement(mesh, res, sym, p, tolerance=args.tolerance) for p in (largest, phi, rand)]
-        print(f"| {path.name} | {len(largest):,}, {scores[0]:.2f} | {len(phi):,}, {scores[1]:.2f} | {scores[2]:.2f} | "
-              f"{len(res.scales)} |", flush=True)
+        per_scale = [(map_agreement(mesh, res, sym, sc.pairs, tolerance=args.tolerance), k, len(sc.pairs))
+                     for k, sc in enumerate(res.scales) if len(sc.pairs) >= 100]
+        best = max(per_scale) if per_scale else (float("nan"), -1, 0)
+        print(f"| {path.name} | {len(largest):,}, {scores[0]:.2f} | {best[1]}, {best[2]:,}, {best[0]:.2f} | "
+              f"{len(phi):,}, {scores[1]:.2f} | {scores[2]:.2f} | {len(res.scales)} |", flush=True)
 
 
 if __name__ == "__main__":
