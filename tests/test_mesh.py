@@ -772,3 +772,20 @@ def test_shared_meshes_match_manifest(name):
     # the hash of what was loaded is stable and the description is JSON-ready
     assert len(m.content_hash()) == 64
     json.dumps(m.describe())
+
+
+def test_vertex_noise_has_the_asked_mean_displacement():
+    from intrinsym.shapes.generate import figures_on_base_mesh
+
+    m = figures_on_base_mesh(1, voxel=1.0)
+    F = m.faces
+    edges = np.unique(np.sort(np.concatenate([F[:, [0, 1]], F[:, [1, 2]], F[:, [2, 0]]]), axis=1), axis=0)
+    mean_edge = np.linalg.norm(m.vertices[edges[:, 0]] - m.vertices[edges[:, 1]], axis=1).mean()
+    for level in (0.25, 1.0):
+        noisy = m.with_noise(level, rng=0)
+        disp = np.linalg.norm(noisy.vertices - m.vertices, axis=1).mean()
+        assert disp / mean_edge == pytest.approx(level, rel=0.05)
+        np.testing.assert_array_equal(noisy.faces, m.faces)
+    np.testing.assert_array_equal(m.with_noise(0.5, rng=3).vertices, m.with_noise(0.5, rng=3).vertices)
+    with pytest.raises(InputError, match="noise level"):
+        m.with_noise(-1.0)

@@ -238,8 +238,12 @@ def check_shape_matches(shape, result) -> None:
     from ..errors import InputError
 
     now, then = _py(shape.describe()), result.shape
-    keys = [k for k in ("kind", "n_vertices", "n_faces", "area") if k in then]
-    differ = [k for k in keys if not (now.get(k) == then[k] or (isinstance(then[k], float)
-                                                               and abs(now.get(k, 0) - then[k]) <= 1e-9 * abs(then[k])))]
+
+    def same(k):
+        a, b = now.get(k), then[k]
+        return a == b or (isinstance(b, float) and isinstance(a, float) and abs(a - b) <= 1e-9 * abs(b))
+
+    differ = [k for k in ("kind", "n_vertices", "n_faces", "area") if k in then and not same(k)]
     if differ:
-        raise InputError(f"the shape is not the one of this result ({', '.join(f'{k}: {now.get(k)!r} vs {then[k]!r}' for k in differ)})")
+        what = ", ".join(f"{k}: {now.get(k)!r} vs {then[k]!r}" for k in differ)
+        raise InputError(f"the shape is not the one of this result ({what})")

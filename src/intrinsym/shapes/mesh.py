@@ -552,6 +552,25 @@ class Mesh:
 
     # -- identity and description --------------------------------------------------
 
+    def with_noise(self, level: float, rng=None) -> "Mesh":
+        """A copy with Gaussian vertex noise (the paper's Fig. 11).
+
+        ``level`` is the mean displacement over the mean edge length; each
+        vertex moves by an isotropic 3D Gaussian whose per-axis deviation is
+        ``level * mean_edge / sqrt(8 / pi)`` (the mean length of such a
+        vector is ``sqrt(8 / pi)`` deviations). Faces are unchanged.
+        """
+        from .._rng import as_generator
+
+        if not (np.isfinite(level) and level >= 0):
+            raise InputError(f"noise level must be a finite number >= 0, got {level!r}")
+        F = self.faces
+        edges = np.unique(np.sort(np.concatenate([F[:, [0, 1]], F[:, [1, 2]], F[:, [2, 0]]]), axis=1), axis=0)
+        mean_edge = float(np.linalg.norm(self.vertices[edges[:, 0]] - self.vertices[edges[:, 1]], axis=1).mean())
+        sigma = level * mean_edge / np.sqrt(8.0 / np.pi)
+        noisy = self.vertices + as_generator(rng).normal(0.0, sigma, self.vertices.shape)
+        return Mesh.from_arrays(noisy, F, source=f"{self.source} + noise {level:g}")
+
     def content_hash(self) -> str:
         """sha256 hex digest of the vertices (float64 bytes) then the faces (int64 bytes)."""
         h = hashlib.sha256()
