@@ -209,3 +209,18 @@ def test_map_agreement_confirms_the_pairs_a_dense_map_maps():
     # a sample paired with its neighbour's mirror image, 3 or more grid steps (>= 0.15 = 2.5 h) away: not confirmed
     shifted = np.stack([np.arange(k - 1), np.arange(1, k) + k], 1)
     assert map_agreement(mesh, res, mirror, shifted, tolerance=2.0) == 0.0
+
+
+def test_colours_of_labels():
+    from intrinsym.outputs.colors import COLOURS, PALETTE, REST, VOID, colour_index, label_colors
+
+    labels = np.array([[-1, 0, 1, 2, 2 + len(PALETTE)], [-2, 0, 1, 1, 5]])
+    np.testing.assert_array_equal(colour_index(labels, [False, True, False]),
+                                  [[0, 2, 1, 4, 4], [0, 2, 1, 1, 7]])
+    c = label_colors(labels, [False, True, False])
+    assert c.shape == labels.shape + (3,)
+    np.testing.assert_array_equal(c[0, 0], REST)
+    np.testing.assert_array_equal(c[0, 2], VOID)
+    np.testing.assert_array_equal(c[0, 4], PALETTE[2])
+    np.testing.assert_array_equal(label_colors(labels, []), COLOURS[colour_index(labels, [])])
+    assert colour_index(labels, [])[0, 2] == 3  # no void flags: every symmetry its palette colour

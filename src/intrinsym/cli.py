@@ -354,11 +354,7 @@ def _cmd_demo(args) -> int:
 
 
 def _cmd_render(args) -> int:
-    import shutil
-    import tempfile
-
-    from .outputs.labels import shape_labels
-    from .outputs.result_json import check_shape_matches, read_result, shape_of_result
+    from .outputs.result_json import check_shape_matches, read_result, render_saved, shape_of_result
     from .shapes import load_shape
 
     args.figures = True
@@ -370,26 +366,9 @@ def _cmd_render(args) -> int:
         check_shape_matches(shape, result)
     else:
         shape = shape_of_result(result, largest_blob=args.largest_blob)
-    from .render import render_figures
-
-    labels = shape_labels(shape, result)
-    tmp = Path(tempfile.mkdtemp(prefix=f".{folder.name}.render.", dir=folder))
-    try:  # everything into a temporary folder first, then moved: no half-written figures
-        render_figures(shape, result, tmp / "figures", labels=labels, up=args.up)
-        names = ["figures"]
-        if args.report:
-            from .render.report import write_report
-
-            write_report(shape, result, labels, tmp / "report.html", figures_dir=tmp / "figures")
-            names.append("report.html")
-        for name in names:
-            if (folder / name).is_dir():
-                shutil.rmtree(folder / name)
-            os.replace(tmp / name, folder / name)
-    finally:
-        shutil.rmtree(tmp, ignore_errors=True)
+    written = render_saved(folder, shape, result, report=args.report, up=args.up)
     if not args.quiet:
-        print(f"wrote {', '.join(str(folder / n) for n in names)}")
+        print(f"wrote {', '.join(str(p) for p in written)}")
     return 0
 
 

@@ -195,7 +195,7 @@ def _check_parameters(p: dict) -> None:
         raise InputError(f"scale_min_share must be in [0, 1), got {p['scale_min_share']!r}")
     if not (0 < p["map_agreement"] <= 1):
         raise InputError(f"map_agreement must be a fraction in (0, 1], got {p['map_agreement']!r}")
-    if p["pairs_per_sample"] is not None and not (np.isfinite(p["pairs_per_sample"]) and p["pairs_per_sample"] > 0):
+    if not (np.isfinite(p["pairs_per_sample"]) and p["pairs_per_sample"] > 0):  # resolved: never None here
         raise InputError(f"pairs_per_sample must be a positive number, got {p['pairs_per_sample']!r}")
     if p["tol"] < 0:
         raise InputError(f"tol must be >= 0, got {p['tol']!r}")
@@ -335,8 +335,8 @@ def scales_and_symmetries(D, positions, voting, p, gen, timings):
 
     L = float(D.max())
     t = time.perf_counter()
-    # the scale clusters of each IDP width (a second, local width is an option: the
-    # widths trade the scene's two levels against each other in 3D, BENCHMARKS.md)
+    # the scale clusters of each IDP width (in 3D a second, local width: the widths
+    # trade the scene's two levels against each other there, BENCHMARKS.md)
     per_width = []
     widths_b = [p["sigma_b"]] + ([p["sigma_b_local"]] if p["sigma_b_local"] else [])
     with progress(len(widths_b), "scales (SSM)", unit="width") as bar:

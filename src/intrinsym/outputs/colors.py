@@ -10,7 +10,7 @@ from __future__ import annotations
 
 import numpy as np
 
-__all__ = ["PALETTE", "REST", "VOID", "label_colors"]
+__all__ = ["COLOURS", "PALETTE", "REST", "VOID", "colour_index", "label_colors"]
 
 #: tab20, dark shades first then light ones (RGB, 0-255).
 PALETTE = np.array([
@@ -24,16 +24,24 @@ VOID = np.array((128, 128, 128), np.uint8)
 REST = np.array((225, 225, 225), np.uint8)
 
 
-def label_colors(labels: np.ndarray, void) -> np.ndarray:
-    """(E, 3) uint8 colours of symmetry labels (negative: the rest; ``void[k]``: grey)."""
+#: The colour table of :func:`colour_index`: the rest, void, then the palette.
+COLOURS = np.vstack([REST, VOID, PALETTE])
+
+
+def colour_index(labels: np.ndarray, void) -> np.ndarray:
+    """Row of :data:`COLOURS` for each symmetry label: 0 the rest (negative), 1 void (``void[k]``),
+    2 + (k mod len(PALETTE)) symmetry k."""
     labels = np.asarray(labels)
     void = np.asarray(void, bool)
-    out = np.tile(REST, (labels.size, 1))
-    ok = labels.ravel() >= 0
-    out[ok] = PALETTE[labels.ravel()[ok] % len(PALETTE)]
-    flat = labels.ravel()
-    is_void = np.zeros(flat.size, bool)
-    known = ok.ravel() & (flat < void.size)
-    is_void[known] = void[flat[known]]
-    out[is_void] = VOID
-    return out.reshape(labels.shape + (3,))
+    out = np.zeros(labels.shape, np.int64)
+    sym = labels >= 0
+    out[sym] = 2 + labels[sym] % len(PALETTE)
+    if void.size:
+        known = sym & (labels < void.size)
+        out[known & void[np.where(known, labels, 0)]] = 1
+    return out
+
+
+def label_colors(labels: np.ndarray, void) -> np.ndarray:
+    """(..., 3) uint8 colours of symmetry labels (negative: the rest; ``void[k]``: grey)."""
+    return COLOURS[colour_index(labels, void)]

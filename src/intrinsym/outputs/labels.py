@@ -82,8 +82,7 @@ def _nearest(graph, sources: np.ndarray, limit: float = np.inf) -> np.ndarray:
 
 def _mesh_graph(mesh, samples):
     """The mesh's edges plus one node per sample (index V + s), joined to its face's corners."""
-    V, F = np.asarray(mesh.vertices, np.float64), np.asarray(mesh.faces, np.int64)
-    edges = np.unique(np.sort(np.concatenate([F[:, [0, 1]], F[:, [1, 2]], F[:, [2, 0]]]), axis=1), axis=0)
+    V, F, edges = np.asarray(mesh.vertices, np.float64), np.asarray(mesh.faces, np.int64), mesh.edges
     n_v, n_s = len(V), len(samples.positions)
     # sample s is node n_v + s, joined to its face's corners by straight segments in the face
     s_nodes = np.repeat(n_v + np.arange(n_s), 3)

@@ -110,6 +110,49 @@ def write_scale_meshes(mesh, result, labels, folder: Path) -> list[Path]:
     return paths
 
 
+def _write_pictures(shape, result, labels, folder: Path, *, figures: bool, report: bool, up: str) -> list[str]:
+    """``folder/figures/`` and ``folder/report.html`` as asked; the names written."""
+    names = []
+    if figures:
+        from ..render import render_figures
+
+        render_figures(shape, result, folder / "figures", labels=labels, up=up)
+        names.append("figures")
+    if report:
+        from ..render.report import write_report
+
+        write_report(shape, result, labels, folder / "report.html", figures_dir=folder / "figures" if figures else None)
+        names.append("report.html")
+    return names
+
+
+def _move_into(tmp: Path, folder: Path, names) -> None:
+    """Move ``tmp/name`` to ``folder/name`` for each name in order, replacing what was there."""
+    for name in names:
+        if (folder / name).is_dir():
+            shutil.rmtree(folder / name)
+        os.replace(tmp / name, folder / name)
+
+
+def render_saved(folder, shape, result, *, report: bool = False, up: str = "z") -> list[Path]:
+    """Draw a result saved in ``folder``: ``folder/figures/`` (and ``folder/report.html``).
+
+    Written into a temporary folder inside ``folder`` first, then moved:
+    no half-written figures. Returns the paths written.
+    """
+    from .labels import shape_labels
+
+    folder = Path(folder)
+    labels = shape_labels(shape, result)
+    tmp = Path(tempfile.mkdtemp(prefix=f".{folder.name}.render.", dir=folder))
+    try:
+        names = _write_pictures(shape, result, labels, tmp, figures=True, report=report, up=up)
+        _move_into(tmp, folder, names)
+    finally:
+        shutil.rmtree(tmp, ignore_errors=True)
+    return [folder / n for n in names]
+
+
 def write_result(result, folder: str | os.PathLike, shape=None, *, figures: bool = False,
                  report: bool = False, up: str = "z") -> Path:
     """Write ``folder/result.json`` and ``folder/result.npz`` atomically.
@@ -139,25 +182,12 @@ def write_result(result, folder: str | os.PathLike, shape=None, *, figures: bool
             arrays.update(label_arrays(labels))
             if shape.kind == "mesh":
                 write_scale_meshes(shape, result, labels, tmp / "meshes")
-                names.insert(0, "meshes")
-            if figures:
-                from ..render import render_figures
-
-                render_figures(shape, result, tmp / "figures", labels=labels, up=up)
-                names.insert(0, "figures")
-            if report:
-                from ..render.report import write_report
-
-                write_report(shape, result, labels, tmp / "report.html",
-                             figures_dir=tmp / "figures" if figures else None)
-                names.insert(0, "report.html")
+                names.append("meshes")
+            names += _write_pictures(shape, result, labels, tmp, figures=figures, report=report, up=up)
         (tmp / "result.json").write_text(json.dumps(result_to_json(result), indent=1))
         np.savez_compressed(tmp / "result.npz", **arrays)
         folder.mkdir(exist_ok=True)
-        for name in names + ["result.json"]:  # json last: its presence marks completion
-            if (folder / name).is_dir():
-                shutil.rmtree(folder / name)
-            os.replace(tmp / name, folder / name)
+        _move_into(tmp, folder, names + ["result.json"])  # json last: its presence marks completion
     finally:
         shutil.rmtree(tmp, ignore_errors=True)
     return folder

@@ -18,31 +18,15 @@ from pathlib import Path
 
 import numpy as np
 
-from ..outputs.colors import PALETTE, REST, VOID
+from ..outputs.colors import COLOURS, colour_index
 
 __all__ = ["write_report"]
 
-#: Colour index of the view: 0 the rest, 1 void, 2 + (k mod len(PALETTE)) symmetry k.
-_COLOURS = [REST, VOID] + list(PALETTE)
-
-
-def _colour_index(labels: np.ndarray, void) -> np.ndarray:
-    void = np.asarray(void, bool)
-    out = np.zeros(labels.shape, np.int64)
-    sym = labels >= 0
-    out[sym] = 2 + labels[sym] % len(PALETTE)
-    is_void = np.zeros(labels.shape, bool)
-    known = sym & (labels < void.size)
-    is_void[known] = void[labels[known]]
-    out[is_void] = 1
-    return out
-
-
 def _colorscale():
     """A stepwise plotly colorscale: index i (0..n-1) is exactly colour i."""
-    n = len(_COLOURS)
+    n = len(COLOURS)
     scale = []
-    for i, c in enumerate(_COLOURS):
+    for i, c in enumerate(COLOURS):
         rgb = f"rgb({int(c[0])},{int(c[1])},{int(c[2])})"
         scale += [[i / n, rgb], [(i + 1) / n, rgb]]
     return scale, -0.5, n - 0.5
@@ -59,14 +43,14 @@ def _view_data(shape, result, labels) -> dict:
         data.update(x=np.round(V[:, 0], 5).tolist(), y=np.round(V[:, 1], 5).tolist(),
                     z=np.round(V[:, 2], 5).tolist(), i=F[:, 0].tolist(), j=F[:, 1].tolist(), k=F[:, 2].tolist())
         for s, void in enumerate(voids):
-            data["scales"].append(_colour_index(face_labels(F, labels.labels[s]), void).tolist())
+            data["scales"].append(colour_index(face_labels(F, labels.labels[s]), void).tolist())
     else:
         rows, cols = labels.grid_shape
         (ox, oy), step = labels.grid_origin, labels.grid_step
         data.update(x0=ox, y0=oy, dx=step, dy=step, y_down=shape.pixel_count is not None)
         for s, void in enumerate(voids):
             raster = labels.raster(s)
-            ci = _colour_index(raster, void).astype(float)
+            ci = colour_index(raster, void).astype(float)
             ci[raster == -2] = np.nan  # outside: transparent
             data["scales"].append([[None if np.isnan(v) else int(v) for v in row] for row in ci])
     return data

@@ -445,6 +445,13 @@ class Mesh:
         repeated = (f[:, 0] == f[:, 1]) | (f[:, 1] == f[:, 2]) | (f[:, 2] == f[:, 0])
         return _readonly(repeated | (self.face_areas <= ZERO_LENGTH_RTOL * self.extent**2))
 
+    @cached_property
+    def edges(self) -> np.ndarray:
+        """(E, 2) int64: the distinct face sides as sorted vertex pairs (row order)."""
+        F = self.faces
+        sides = np.sort(np.concatenate([F[:, [0, 1]], F[:, [1, 2]], F[:, [2, 0]]]), axis=1)
+        return _readonly(np.unique(sides, axis=0))
+
     @property
     def n_vertices(self) -> int:
         return int(len(self.vertices))
@@ -564,12 +571,11 @@ class Mesh:
 
         if not (np.isfinite(level) and level >= 0):
             raise InputError(f"noise level must be a finite number >= 0, got {level!r}")
-        F = self.faces
-        edges = np.unique(np.sort(np.concatenate([F[:, [0, 1]], F[:, [1, 2]], F[:, [2, 0]]]), axis=1), axis=0)
+        edges = self.edges
         mean_edge = float(np.linalg.norm(self.vertices[edges[:, 0]] - self.vertices[edges[:, 1]], axis=1).mean())
         sigma = level * mean_edge / np.sqrt(8.0 / np.pi)
         noisy = self.vertices + as_generator(rng).normal(0.0, sigma, self.vertices.shape)
-        return Mesh.from_arrays(noisy, F, source=f"{self.source} + noise {level:g}")
+        return Mesh.from_arrays(noisy, self.faces, source=f"{self.source} + noise {level:g}")
 
     def content_hash(self) -> str:
         """sha256 hex digest of the vertices (float64 bytes) then the faces (int64 bytes)."""
