@@ -86,7 +86,9 @@ def test_bad_parameters_are_one_line_errors(argv, pattern, tmp_path, capsys):
                                          ({"sigma_b_local": -0.1}, "sigma_b_local"),
                                          ({"pairs_per_sample": -1.0}, "pairs_per_sample"),
                                          ({"ssm_affinity": "cosine"}, "ssm_affinity"),
-                                         ({"alpha_sampling": "greedy"}, "alpha_sampling")])
+                                         ({"alpha_sampling": "greedy"}, "alpha_sampling"),
+                                         ({"voting_scheme": "three-pair"}, "voting_scheme must be"),
+                                         ({"profile": "hks"}, "profile must be")])
 def test_bad_api_parameters(scene, kw, pattern):
     with pytest.raises(InputError, match=pattern):
         detect(scene, n_samples=50, rng=0, cache=False, **kw)
@@ -98,6 +100,29 @@ def test_options_under_measurement_run(scene):
                {"translation_bound": False}, {"scm_smax_samples": 50, "scm_sigma": 0.01}):
         res = detect(scene, n_samples=200, rng=1, cache=False, **kw)
         assert res.scales
+
+
+def test_one_pair_voting_votes_for_alpha_alone(scene):
+    # Fig. 6c: each kept set is everything agreeing with alpha, so its two representatives are one pair
+    res = detect(scene, n_samples=200, rng=0, cache=False, voting_scheme="one-pair")
+    assert res.parameters["voting_scheme"] == "one-pair" and res.scales
+    reps = np.asarray(res.voting.representatives)
+    assert len(reps) and (reps[:, 0] == reps[:, 1]).all()
+
+
+def test_simpler_signatures_are_the_pair_widths():
+    # Sec. 5's alternatives; in a convex region the inner distance is the straight one
+    from intrinsym.shapes import Region2D
+
+    square = Region2D.from_polygon([(0, 0), (40, 0), (40, 40), (0, 40)])
+    res = detect(square, n_samples=150, rng=0, cache=False, profile="width")
+    P = np.asarray(res.samples.positions)
+    i, j = res.voting.pairs.T
+    assert res.profiles.shape == (len(i), 1)
+    assert np.allclose(res.profiles[:, 0], np.linalg.norm(P[i] - P[j], axis=1), rtol=1e-9, atol=1e-9)
+    mean = detect(square, n_samples=150, rng=0, cache=False, profile="mean-width")
+    assert mean.profiles.shape[1] == 1 and mean.scales
+    assert mean.profiles.min() >= res.profiles.min() - 1e-9 and mean.profiles.max() <= res.profiles.max() + 1e-9
 
 
 def test_unknown_parameter(scene):
@@ -253,13 +278,14 @@ def test_paper_flag_and_overrides(tmp_path, capsys):
     assert main(["demo", "--out", str(tmp_path / "d"), "-n", "200", "-q", "--ssm-affinity", "global",
                  "--no-translation-bound", "--split-quality", "0", "--split-levels", "1",
                  "--alpha-sampling", "width-stratified", "--sigma-b-local", "0.2", "--ssm-max-pairs", "100",
-                 "--scale-min-share", "0.05"]) == 0
+                 "--scale-min-share", "0.05", "--voting-scheme", "one-pair", "--profile", "mean-width"]) == 0
     got = json.loads((tmp_path / "d" / "result.json").read_text())["parameters"]
     assert got["ssm_affinity"] == "global" and got["translation_bound"] is False
     assert got["symmetry_split_quality"] == 0 and got["scm_coverage"] == DEFAULTS["scm_coverage"]
     assert got["symmetry_split_levels"] == 1
     assert got["alpha_sampling"] == "width-stratified" and got["sigma_b_local"] == 0.2
     assert got["ssm_max_pairs"] == 100 and got["scale_min_share"] == 0.05
+    assert got["voting_scheme"] == "one-pair" and got["profile"] == "mean-width"
     bad = ((["--split-quality", "2"], "symmetry_split_quality"), (["--ssm-max-pairs", "-3"], "ssm_max_pairs"),
            (["--sigma-b-local", "-1"], "sigma_b_local"), (["--scale-min-share", "1.5"], "scale_min_share"))
     for flags, name in bad:

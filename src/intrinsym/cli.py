@@ -72,12 +72,17 @@ def _detection_options(p: argparse.ArgumentParser) -> None:
     g.add_argument("--alpha-sampling", choices=("uniform", "width-stratified", "signature", "sweep"), default=S,
                    help=f"how voting draws alpha (default {K2['alpha_sampling']} in 2D, {K3['alpha_sampling']} "
                         "in 3D; uniform: the paper's)")
+    g.add_argument("--voting-scheme", choices=("two-pair", "one-pair"), default=S,
+                   help="vote for two pairs (the paper's, default) or one (its Fig. 6c, for comparison)")
     g.add_argument("--min-width", type=_float, default=S,
                    help=f"near-identity guard, in sample spacings (default {D['min_width']})")
     g.add_argument("--tol", type=_float, default=S,
                    help=f"absolute tolerance floor of (1), in sample spacings (default {D['tol']})")
     g.add_argument("--bins", type=_positive_int, default=S, dest="n_bins", help=f"IDP bins l (default {D['n_bins']})")
     g.add_argument("--sigma-b", type=_float, default=S, help=f"IDP weight width (default {D['sigma_b']})")
+    g.add_argument("--profile", choices=("idp", "mean-width", "width"), default=S,
+                   help="the pair signature the scales compare: the IDP (the paper's, default) or Sec. 5's "
+                        "simpler alternatives, the supporting pairs' mean width or the pair's own width")
     g.add_argument("--sigma-b-local", type=_float, default=S,
                    help=f"a second IDP width whose scales are returned too, 0 = off (default "
                         f"{K2['sigma_b_local']:g} in 2D, {K3['sigma_b_local']:g} in 3D)")
@@ -132,9 +137,9 @@ def _largest_blob_option(p: argparse.ArgumentParser) -> None:
 
 
 #: the detector parameters the command line sets (flags named after them)
-_FLAG_PARAMETERS = ("eps_d", "p_e", "p_t", "pairs_per_sample", "alpha_sampling", "min_width", "tol", "n_bins",
-                    "sigma_b", "sigma_b_local", "ssm_affinity", "ssm_max_pairs", "scale_min_share", "scm_sigma",
-                    "scm_coverage", "symmetry_split_quality", "symmetry_split_levels", "translation_bound")
+_FLAG_PARAMETERS = ("eps_d", "p_e", "p_t", "pairs_per_sample", "alpha_sampling", "voting_scheme", "min_width",
+                    "tol", "n_bins", "sigma_b", "profile", "sigma_b_local", "ssm_affinity", "ssm_max_pairs",
+                    "scale_min_share", "scm_sigma", "scm_coverage", "symmetry_split_quality", "symmetry_split_levels", "translation_bound")
 
 
 def _check_render_installed(args) -> None:

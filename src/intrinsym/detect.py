@@ -14,7 +14,7 @@ from .results import DetectionResult, Scale, Symmetry
 #: Defaults. The paper's values (Sec. 4-7) where they are marked "paper"; the
 #: others were changed by measurement on the generated scenes (two and three
 #: figures on a base, 500 samples in 2D, 3,000 in 3D;
-#: ``python bench/detect_scenes.py``, figures in BENCHMARKS.md): with every
+#: the scenes section of ``python -m bench``; the history in docs/decisions.md): with every
 #: paper value the best IoU with the figures together is <= 0.32 and with any
 #: one figure <= 0.36. ``None`` marks a value that depends on the kind of
 #: shape (:data:`KIND_DEFAULTS`). Figures marked "box scene" were measured on
@@ -42,6 +42,7 @@ DEFAULTS = dict(
     p_t=None,
     pairs_per_sample=None,  # per kind (Table 1: 3.5-4.6 in 2D, about 1.9 in 3D)
     min_width=3.0,       # near-identity guard, in h (not in the paper)
+    voting_scheme="two-pair",  # paper (Sec. 4); "one-pair" (Fig. 6c) for comparison
     # voting (Sec. 4): the paper draws alpha uniformly; uniform draws almost
     # never hit a figure's short pairs. "signature" (half of the draws: x' among
     # the points with the closest distance histogram, the rest width-stratified)
@@ -65,6 +66,10 @@ DEFAULTS = dict(
     as_map=True,
     map_agreement=0.9,
     n_bins=10,           # l, paper (Sec. 5)
+    # the pair signature the SSM compares: "idp" (paper, EMD-hat between
+    # profiles) or Sec. 5's simpler alternatives, "mean-width" (the supporting
+    # pairs' mean width) and "width" (d(p, q)), compared by |difference|
+    profile="idp",
     # IDP weight width, relative to L_X (paper 0.2). With 0.2 a voted set's
     # pairs get IDPs that differ with where they lie, so the scale clusters cut
     # every set into width bands (a figure's arms apart from its waist; the
@@ -123,7 +128,7 @@ DEFAULTS = dict(
     # is a component of its own), and a clean one on their own. Each figure
     # at a smaller scale, 14 generated-scene runs: 14 (levels 2 or 3) against
     # 12 (1 level, ZP as such), figures together 14/14 either way; seeds
-    # 7-13: 11/14 either way (BENCHMARKS.md).
+    # 7-13: 11/14 either way (docs/decisions.md).
     symmetry_split_levels=3,
     k_max_symmetries=10,
     max_rounds=20000,
@@ -139,7 +144,7 @@ DEFAULTS = dict(
 #:
 #: 3D (3,000 samples): the sweep at 3 pairs per sample, a second IDP width
 #: 0.2, tiny scale clusters (< 5% of the pairs) set aside, the SSM of a random
-#: 2,000 pairs. On the 3D scene (flattened figures on a bar, BENCHMARKS.md)
+#: 2,000 pairs. On the 3D scene (flattened figures on a bar, docs/decisions.md)
 #: the figures together in 6 of 6 seeds and each figure in 5 of 6 (0.58-0.74;
 #: seed 5: 0.61/0.55/0.40); the 2D values found each figure in none of the
 #: earlier scene's runs. On seeds 0-2 each piece was needed: the sweep with
@@ -208,6 +213,10 @@ def _check_parameters(p: dict) -> None:
                  "symmetry_split_levels"):
         if int(p[name]) != p[name] or p[name] < 1:
             raise InputError(f"{name} must be a positive integer, got {p[name]!r}")
+    if p["voting_scheme"] not in ("two-pair", "one-pair"):
+        raise InputError(f"voting_scheme must be 'two-pair' or 'one-pair', got {p['voting_scheme']!r}")
+    if p["profile"] not in ("idp", "mean-width", "width"):
+        raise InputError(f"profile must be 'idp', 'mean-width' or 'width', got {p['profile']!r}")
     if p["ssm_affinity"] not in ("local", "local-sets", "global"):
         raise InputError(f"ssm_affinity must be 'local', 'local-sets' or 'global', got {p['ssm_affinity']!r}")
 
@@ -316,7 +325,10 @@ def _scale_clusters(profiles: np.ndarray, support: np.ndarray, p: dict, gen) -> 
     m = len(profiles)
     cap = int(p["ssm_max_pairs"])
     sample = np.arange(m) if not cap or m <= cap else np.sort(gen.choice(m, cap, replace=False))
-    ssm = emd_hat_matrix(profiles[sample])
+    # a one-number signature (Sec. 5's alternatives) is compared by |difference|:
+    # EMD-hat of one-bin histograms is blind to their values
+    scalar = profiles.shape[1] == 1
+    ssm = np.abs(profiles[sample] - profiles[sample].T) if scalar else emd_hat_matrix(profiles[sample])
     labels = _cluster_peeling(_affinity(ssm, p["ssm_affinity"], p["ssm_neighbours"], support[sample]),
                               p["k_max_scales"], gen, p["scale_min_share"])
     if len(sample) == m:
@@ -324,26 +336,41 @@ def _scale_clusters(profiles: np.ndarray, support: np.ndarray, p: dict, gen) -> 
     out = np.empty(m, np.int64)
     out[sample] = labels
     rest = np.setdiff1d(np.arange(m), sample)
-    out[rest] = labels[emd_hat_nearest(profiles[rest], profiles[sample])[0]]
+    if scalar:
+        near = np.abs(profiles[rest] - profiles[sample].T).argmin(axis=1)
+    else:
+        near = emd_hat_nearest(profiles[rest], profiles[sample])[0]
+    out[rest] = labels[near]
     return out
+
+
+def _profiles(D, voting, L, p, width):
+    """Each symmetric pair's signature (Sec. 5): its IDP at IDP width ``width``, or a simpler alternative."""
+    from .scales.idp import intrinsic_distance_profiles, mean_width_signature, width_signature
+
+    members = voting.pairs[voting.set_members]
+    if p["profile"] == "width":
+        return width_signature(D, voting.pairs)
+    if p["profile"] == "mean-width":
+        return mean_width_signature(D, voting.pairs, voting.support, voting.set_ptr, members)
+    return intrinsic_distance_profiles(D, voting.pairs, voting.support, voting.set_ptr, members, L=L,
+                                       n_bins=p["n_bins"], sigma_b=width)
 
 
 def scales_and_symmetries(D, positions, voting, p, gen, timings):
     """Sec. 5 and 6 on arrays: profiles, SSM, scale clusters, then an SCM per scale."""
-    from .scales.idp import intrinsic_distance_profiles
     from .symmetries import set_deviations
 
     L = float(D.max())
     t = time.perf_counter()
     # the scale clusters of each IDP width (in 3D a second, local width: the widths
-    # trade the scene's two levels against each other there, BENCHMARKS.md)
+    # trade the scene's two levels against each other there, docs/decisions.md)
     per_width = []
-    widths_b = [p["sigma_b"]] + ([p["sigma_b_local"]] if p["sigma_b_local"] else [])
+    # (a one-number signature has no width: one clustering)
+    widths_b = [p["sigma_b"]] + ([p["sigma_b_local"]] if p["sigma_b_local"] and p["profile"] == "idp" else [])
     with progress(len(widths_b), "scales (SSM)", unit="width") as bar:
         for width in widths_b:
-            profiles_w = intrinsic_distance_profiles(D, voting.pairs, voting.support, voting.set_ptr,
-                                                     voting.pairs[voting.set_members], L=L, n_bins=p["n_bins"],
-                                                     sigma_b=width)
+            profiles_w = _profiles(D, voting, L, p, width)
             per_width.append((profiles_w, _scale_clusters(profiles_w, voting.support, p, gen)))
             bar.update(1)
     profiles, scale_labels = per_width[0]  # the result's are sigma_b's
@@ -403,7 +430,7 @@ def detect(shape, *, n_samples: int | None = None, rng=None, distance_method: st
         ``detect(shape, **PAPER)`` is the paper's literal reading.
 
     Defaults that differ from the paper, each measured (see the comments at
-    :data:`DEFAULTS`, :data:`KIND_DEFAULTS` and BENCHMARKS.md): ``tol``
+    :data:`DEFAULTS`, :data:`KIND_DEFAULTS`, BENCHMARKS.md, docs/decisions.md): ``tol``
     0.5 h (paper 0); ``p_e``/``p_t`` as pairs per sample (0.025 n per set;
     4 n in 2D, 3 n in 3D) instead of fractions of N; ``min_width`` 3 h (no
     guard in the paper); alpha drawn by distance signature or width in 2D,
@@ -439,7 +466,7 @@ def detect(shape, *, n_samples: int | None = None, rng=None, distance_method: st
     p_t = p["p_t"] if p["p_t"] is not None else min(1.0, p["pairs_per_sample"] * n / N)
     p_e = p["p_e"] if p["p_e"] is not None else min(1.0, p["set_pairs_per_sample"] * n / N)
     voting = vote(D, eps_d=p["eps_d"], p_e=p_e, p_t=p_t, min_width=p["min_width"] * h,
-                  tol=p["tol"] * h, max_rounds=p["max_rounds"], alpha_sampling=p["alpha_sampling"],
+                  tol=p["tol"] * h, scheme=p["voting_scheme"], max_rounds=p["max_rounds"], alpha_sampling=p["alpha_sampling"],
                   fresh_alpha=p["fresh_alpha"],
                   beta_radius=None if p["beta_radius"] is None else (p["beta_radius"][0] * h, p["beta_radius"][1] * h),
                   as_map=p["as_map"], map_agreement=p["map_agreement"],

@@ -642,7 +642,14 @@ def _top_eigenpairs(lap: np.ndarray, m: int, rng: np.random.Generator, dense_lim
             return w, v, "arpack"
         except (ArpackNoConvergence, ArpackError) as exc:
             logger.warning("ARPACK failed on %d points (%s); falling back to dense eigh", size, exc)
-    w, v = scipy.linalg.eigh(lap, subset_by_index=[size - m, size - 1])
+    try:
+        w, v = scipy.linalg.eigh(lap, subset_by_index=[size - m, size - 1])
+    except np.linalg.LinAlgError as exc:
+        # LAPACK's MRRR (evr) can fail on exactly repeated eigenvalues (a block
+        # of identical points); the divide-and-conquer driver does not
+        logger.warning("dense eigh (evr) failed on %d points (%s); using evd", size, exc)
+        w, v = scipy.linalg.eigh(lap, driver="evd")
+        w, v = w[size - m:], v[:, size - m:]
     return w[::-1].copy(), v[:, ::-1].copy(), "lapack"
 
 

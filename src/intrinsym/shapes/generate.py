@@ -61,7 +61,7 @@ def figures_on_base_mesh(n_figures: int = 3, spacing: float = 24.0, voxel: float
     translation of a patch. Both are genuine partial symmetries that the
     ground truth (the figures) does not count; with ``section=1.0,
     base="slab"`` (the scene up to 2026-12-13) they took 44-55% of the
-    voted pairs (BENCHMARKS.md, Detection).
+    voted pairs (docs/decisions.md).
     """
     if base not in ("slab", "bar"):
         raise ValueError(f"base must be 'slab' or 'bar', got {base!r}")
@@ -170,7 +170,7 @@ def figures_on_base(n_figures: int = 3, spacing: float = 24.0, base_depth: tuple
     base on either side; with the base's own mirror pairs around each stem,
     they join neighbouring figures. Measured (500 samples, seeds 0-6, two
     and three figures): each figure found at a smaller scale in 8 of 14 runs
-    on a 1-2.5 base, 14 of 14 on this one (BENCHMARKS.md).
+    on a 1-2.5 base, 14 of 14 on this one (docs/decisions.md).
     """
     if n_figures < 1:
         raise ValueError(f"need at least one figure, got {n_figures}")

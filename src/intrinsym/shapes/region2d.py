@@ -407,27 +407,8 @@ class Region2D:
             The file cannot be read as an image (named), or the mask is
             refused by :meth:`from_mask`.
         """
-        from PIL import Image, UnidentifiedImageError
-
         src = str(path)
-        try:
-            with Image.open(path) as im:
-                im.load()
-                if im.mode in ("P", "PA"):
-                    im = im.convert("RGBA")
-                elif im.mode == "1":
-                    im = im.convert("L")
-                arr = np.array(im)
-        except (OSError, UnidentifiedImageError, ValueError, SyntaxError, EOFError) as exc:
-            raise InputError(f"{src}: cannot read as an image ({type(exc).__name__}: {exc})") from None
-        if arr.ndim == 2:
-            arr = arr[:, :, None]
-        if arr.ndim != 3 or arr.shape[0] == 0 or arr.shape[1] == 0:
-            raise InputError(f"{src}: expected a 2D image, got pixel data of shape {arr.shape}")
-        border = np.concatenate([arr[0], arr[-1], arr[:, 0], arr[:, -1]], axis=0)
-        values, counts = np.unique(border, axis=0, return_counts=True)
-        background = values[int(np.argmax(counts))]
-        mask = np.any(arr != background, axis=-1)
+        mask = image_mask(path)
         return cls.from_mask(mask, largest_blob=largest_blob, source=src, simplify=simplify,
                              min_hole_area=min_hole_area)
 
@@ -564,6 +545,36 @@ class Region2D:
 # ----------------------------------------------------------------------------
 # tracing
 # ----------------------------------------------------------------------------
+
+
+
+def image_mask(path) -> np.ndarray:
+    """The foreground of an image file: every pixel unlike the border's most common colour.
+
+    Raises :class:`InputError` when the file cannot be read as a 2D image.
+    """
+    from PIL import Image, UnidentifiedImageError
+
+    src = str(path)
+    try:
+        with Image.open(path) as im:
+            im.load()
+            if im.mode in ("P", "PA"):
+                im = im.convert("RGBA")
+            elif im.mode == "1":
+                im = im.convert("L")
+            arr = np.array(im)
+    except (OSError, UnidentifiedImageError, ValueError, SyntaxError, EOFError) as exc:
+        raise InputError(f"{src}: cannot read as an image ({type(exc).__name__}: {exc})") from None
+    if arr.ndim == 2:
+        arr = arr[:, :, None]
+    if arr.ndim != 3 or arr.shape[0] == 0 or arr.shape[1] == 0:
+        raise InputError(f"{src}: expected a 2D image, got pixel data of shape {arr.shape}")
+    border = np.concatenate([arr[0], arr[-1], arr[:, 0], arr[:, -1]], axis=0)
+    values, counts = np.unique(border, axis=0, return_counts=True)
+    background = values[int(np.argmax(counts))]
+    mask = np.any(arr != background, axis=-1)
+    return mask
 
 
 def _trace(padded: np.ndarray) -> tuple[np.ndarray, list[np.ndarray]]:

@@ -1,0 +1,66 @@
+"""The benchmark command itself (``python -m bench``): its quick run on stand-in data, and missing data."""
+
+import json
+import sys
+from pathlib import Path
+
+import pytest
+
+ROOT = Path(__file__).resolve().parents[1]
+sys.path.insert(0, str(ROOT))
+
+from bench.__main__ import SECTIONS, main  # noqa: E402
+from bench._standin import write_standin_data  # noqa: E402
+
+
+@pytest.fixture(scope="module")
+def quick(tmp_path_factory):
+    base = tmp_path_factory.mktemp("bench")
+    data = write_standin_data(base / "data")
+    out = base / "out"
+    assert main(["--quick", "--data", str(data), "--dir", str(out), "--out", str(out / "BENCHMARKS.md")]) == 0
+    return data, out
+
+
+def _section(page: str, title: str) -> str:
+    return page.split(f"## {title}\n", 1)[1].split("\n## ", 1)[0]
+
+
+def test_quick_run_measures_every_section(quick):
+    _, out = quick
+    page = (out / "BENCHMARKS.md").read_text()
+    assert page.startswith("# Benchmarks")
+    for name, title in SECTIONS:
+        meta = json.loads((out / "results" / f"{name}.json").read_text())["_meta"]
+        assert meta["quick"] and meta["data_present"]
+        text = _section(page, title)
+        assert "Measured" in text and "Skipped" not in text and "Not measured" not in text, name
+    assert (out / "figures" / "scaling.png").stat().st_size > 1000
+
+
+def test_quick_scores_are_scores(quick):
+    _, out = quick
+    rows = json.loads((out / "results" / "features.json").read_text())["rows"]
+    assert {r["shape"] for r in rows} == {"tosca/cat0", "psb/1"}
+    for r in rows:
+        assert 0 <= r["random"] <= 1 and 0 <= r["recall"] <= 1 and r["feature_pairs"] == 4
+    scaling = json.loads((out / "results" / "speed.json").read_text())["scaling"]
+    assert [r["n"] for r in scaling] == [200, 400] and all("error" not in r for r in scaling)
+    comp = json.loads((out / "results" / "composites.json").read_text())["rows"]
+    assert {r["kind"] for r in comp} == {"2D", "3D"}
+
+
+def test_absent_data_is_skipped_and_other_sections_kept(quick, tmp_path):
+    _, out = quick
+    page_before = (out / "BENCHMARKS.md").read_text()
+    target = tmp_path / "B.md"
+    assert main(["--quick", "--data", str(tmp_path / "nowhere"), "--dir", str(out), "--out", str(target),
+                 "--only", "features", "kids", "noise"]) == 0
+    page = target.read_text()
+    for title in ("Against ground truth: symmetric feature points", "Against ground truth: the KIDS dense symmetry map",
+                  "Vertex noise"):
+        assert "Skipped" in _section(page, title)
+    # the sections not measured again keep their stored results
+    assert _section(page, "Composite scenes from real shapes") == _section(page_before, "Composite scenes from real shapes")
+    assert main(["--assemble", "--dir", str(out), "--out", str(target)]) == 0
+    assert "Skipped" in _section(target.read_text(), "Vertex noise")
