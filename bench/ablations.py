@@ -4,7 +4,9 @@ The paper's own comparisons: one-pair against two-pair voting (Fig. 6), the
 IDP against Sec. 5's simpler signatures (mean supporting width, the pair's
 own width), the SCM with and without the translation upper bound (Sec. 6),
 and the distance method (exact MMP, the paper's, against fast marching and
-the heat method). The defaults' own choices: voting's stop (pairs per
+the heat method; exact MMP costs tens of minutes per 3,000-sample mesh here,
+so its effect is measured through the distance section's errors, not by
+detection). The defaults' own choices: voting's stop (pairs per
 sample, for p_t), its keep threshold (set pairs per sample, for p_e) and the
 near-identity guard (min_width). Measured on the generated scenes (2D seeds
 0-4, 3D seeds 0-2: figures together, each figure) and on TOSCA feature
@@ -25,7 +27,6 @@ VARIANTS = [
     ("signature: pair width d(p, q)", {"profile": "width"}, None, "all"),
     ("no translation upper bound", {"translation_bound": False}, None, "all"),
     ("distances: heat method", {}, "heat", "3d"),
-    ("distances: exact MMP (seed 0)", {}, "exact", "3d"),
     ("pairs per sample x 2/3 (p_t)", {"pairs_per_sample": "x2/3"}, None, "all"),
     ("pairs per sample x 4/3 (p_t)", {"pairs_per_sample": "x4/3"}, None, "all"),
     ("set pairs per sample 0.0125 (p_e)", {"set_pairs_per_sample": 0.0125}, None, "all"),
@@ -71,7 +72,7 @@ def run(ctx) -> dict:
         for name, shape, k, voxel, n, seeds in scenes:
             if where == "3d" and shape.kind != "mesh" or where == "2d" and shape.kind == "mesh":
                 continue
-            for seed in (seeds[:1] if method == "exact" else seeds):
+            for seed in seeds:
                 progress(f"ablations: {label}, {name}, seed {seed}")
                 p = dict(_params(overrides, shape.kind), distance_method=method)
                 res, g, copies = scene_run(shape, k, seed, p, voxel, n, cache=True)  # the variants share distances
@@ -81,8 +82,6 @@ def run(ctx) -> dict:
         for name, mesh, (vertices, gt) in meshes:
             if where == "2d":
                 continue
-            if method == "exact" and name != "centaur0" and not ctx.quick:
-                continue  # exact MMP costs minutes per mesh: one mesh
             progress(f"ablations: {label}, {name}")
             res = detect(mesh, n_samples=ctx.pick(3000, 400), rng=ctx.seed, distance_method=method,
                          **_params(overrides, "mesh"))
@@ -116,6 +115,48 @@ def _beats(v, base) -> bool:
     return bool(pairs) and all(a >= b for a, b in pairs) and any(a > b for a, b in pairs)
 
 
+#: the defaults' own choices and the variants that test them
+FAMILIES = [("voting's stop, p_t (pairs per sample: 4 in 2D, 3 in 3D)", "pairs per sample"),
+            ("voting's keep threshold, p_e (0.025 pairs per sample per set)", "set pairs per sample"),
+            ("the near-identity guard (min_width 3 h)", "near-identity guard"),
+            ("the distance method (fmm)", "distances:")]
+
+
+def _score(rows, label, keys):
+    """Over the runs ``keys`` ((shape, seed) pairs): scene runs with each figure found, with the figures
+    together found, and the mean recall of Phi on the feature meshes (higher is better)."""
+    mine = [r for r in rows if r["variant"] == label and (r["shape"], r["seed"]) in keys]
+    scenes = [r for r in mine if "group" in r]
+    rec = [r["recall"] for r in mine if "recall" in r]
+    return (sum(min(r["copies"]) >= GOAL for r in scenes), sum(r["group"] >= GOAL for r in scenes),
+            float(np.mean(rec)) if rec else float("nan"))
+
+
+def _choices(rows):
+    lines = []
+    for what, prefix in FAMILIES:
+        labels = list(dict.fromkeys(r["variant"] for r in rows if r["variant"].startswith(prefix)))
+        if not labels:
+            continue
+        parts, better, worse = [], [], []
+        for la in labels:
+            keys = {(r["shape"], r["seed"]) for r in rows if r["variant"] == la}
+            a, b = _score(rows, la, keys), _score(rows, "defaults", keys)  # the defaults on the same runs
+            parts.append(f"{la}: {a[0]} each / {a[1]} together / recall {f2(a[2])} against the defaults' "
+                         f"{b[0]} / {b[1]} / {f2(b[2])} on the same {len(keys)} runs")
+            if (a[0], a[1]) > (b[0], b[1]) and not a[2] < b[2] - 0.05:
+                better.append(la)
+            elif (a[0], a[1]) < (b[0], b[1]) or a[2] < b[2] - 0.05:
+                worse.append(la)
+        verdict = (f"**{', '.join(better)} scored higher here**: a candidate, to be confirmed on more seeds" if better
+                   else "the default stands: " + ("every alternative tried scores lower on some measure"
+                                                  if len(worse) == len(labels) else
+                                                  "no alternative tried scores higher on the scenes without losing "
+                                                  "recall"))
+        lines.append(f"- {what}: " + "; ".join(parts) + f". {verdict[0].upper()}{verdict[1:]}.")
+    return lines
+
+
 def render(res: dict, ctx, figures) -> str:
     rows = res["rows"]
     if not rows:
@@ -132,8 +173,9 @@ def render(res: dict, ctx, figures) -> str:
         body.append([label] + cells + [f2(float(np.mean(v["times"])), 1)])
     out = [f"Each row changes one thing from the defaults. Scenes: runs with the figures together found (IoU >= "
            f"{res['goal']}), then runs with each figure found; feature meshes: pair recall of Phi, then of the best "
-           "scale (tolerance 2 h); the mean time after the distances over the row's runs. Exact MMP runs on the "
-           "3D scene's seed 0 and on centaur0 only (minutes each).", "",
+           "scale (tolerance 2 h); the mean time after the distances over the row's runs. Exact MMP (the paper's "
+           "distances) is not run here: tens of minutes per 3,000-sample mesh (the distance section's estimates); that "
+           "section gives fast marching's error against it.", "",
            table(["variant"] + [f"{n}: together, each" for n in scene_names] +
                  [f"{n}: Phi, best scale" for n in mesh_names] + ["after distances s"], body), ""]
     base = s.get("defaults")
@@ -148,6 +190,7 @@ def render(res: dict, ctx, figures) -> str:
             notes.append(f"{label}: figures together {d_g:+d} runs, each figure {d_sc:+d}"
                          + (f", recall of Phi {np.mean(d_f):+.2f}" if d_f else ""))
         out.append("- Against the defaults: " + "; ".join(notes) + ".")
+        out += _choices(rows)
         better = [label for label, v in s.items() if label != "defaults" and _beats(v, base)]
         out.append("- One-change variants at least as good as the defaults on every scene tally and every recall, "
                    "and better on one: " + (", ".join(better) if better else "none") + ".")

@@ -105,8 +105,8 @@ def render(res: dict, ctx, figures) -> str:
            "by a short tube (`mesh_copies_on_base`, 3,000 samples). The poses may cross the bar in space; only "
            "the surface's intrinsic geometry matters. Defaults, no per-shape tuning. *Group*: best IoU of a "
            "non-void symmetry with all copies; *copies*: with each copy (any scale); *recall*: share of the four "
-           f"regions matched at IoU >= {res['goal']}; *precision*: share of non-void symmetries matching some region at "
-           f"IoU >= {res['goal']}; *separate scales*: the group's match is at a larger scale than each copy's.", "",
+           f"regions matched at IoU >= {res['goal']}; *precision*: share of non-void symmetries matching some region "
+           f"at IoU >= {res['goal']}; *separate scales*: the group's match is at a larger scale than each copy's.", "",
            table(["scene", "kind", "seed", "samples", "scales", "group IoU", "copy IoUs", "recall", "precision",
                   "separate scales"], body, "llrrrrlrlr"), ""]
     for kind in ("2D", "3D"):

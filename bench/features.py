@@ -120,6 +120,14 @@ def render(res: dict, ctx, figures) -> str:
             out.append(f"- {label}: mean recall {np.mean([r['recall'] for r in rs]):.2f} (random pairs "
                        f"{np.mean([r['random'] for r in rs]):.2f}) over {len(rs)} meshes; mean of the best scale "
                        f"{np.mean([np.nanmax(r['per_scale']) for r in rs if r['per_scale']]):.2f}.")
+    classes: dict = {}
+    for r in rows:
+        classes.setdefault(r["class"], []).append(r)
+    out += ["Per class (means over its meshes):", "",
+            table(["class", "meshes", "recall, Phi", "recall, random", "best scale"],
+                  [[c, len(rs), f2(np.mean([r["recall"] for r in rs])), f2(np.mean([r["random"] for r in rs])),
+                    f2(np.mean([np.nanmax(r["per_scale"]) for r in rs if r["per_scale"]]))]
+                   for c, rs in classes.items()]), ""]
     poor = [r for r in rows if r["recall"] < 0.75]
     if poor:
         out.append("- Poor (recall < 0.75): " + ", ".join(f"{r['shape']} ({r['class']}) {r['recall']:.2f} against "

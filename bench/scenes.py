@@ -86,7 +86,8 @@ def render(res: dict, ctx, figures) -> str:
     paper = [r for r in res["runs"] if r["parameters"] == "paper"]
     if paper:
         out.append(f"- The paper's literal values: best figure IoU {max(max(r['copies']) for r in paper):.2f}, group "
-                   f"{span([r['group'] for r in paper])}: with tol = 0, fractions p_e/p_t of N and sigma = 0.01, voting "
+                   f"{span([r['group'] for r in paper])}: with tol = 0, fractions p_e/p_t of N and sigma = 0.01, "
+                   "voting "
                    "keeps few short pairs and the SCM is nearly all zero (the defaults' comments in "
                    "`src/intrinsym/detect.py` give each change and what it bought).")
     return "\n".join(out)

@@ -200,7 +200,8 @@ def render(res: dict, ctx, figures) -> str:
                 after = r["timings"]["voting"] + r["timings"]["ssm"] + r["timings"]["scm"]
                 out.append(f"- Goal 3,000 samples on a 20-50K-vertex mesh end to end <= "
                            f"{GOALS['end_to_end_3000']:.0f} s: {r['timings']['total']:.1f} s ({after:.1f} s after "
-                           f"the distances), **{'met' if r['timings']['total'] <= GOALS['end_to_end_3000'] else 'not met'}**.")
+                           f"the distances), **"
+                           f"{'met' if r['timings']['total'] <= GOALS['end_to_end_3000'] else 'not met'}**.")
             big_n = max(by_n)
             if big_n >= 10000:
                 r = by_n[big_n]

@@ -61,6 +61,7 @@ def test_absent_data_is_skipped_and_other_sections_kept(quick, tmp_path):
                   "Vertex noise"):
         assert "Skipped" in _section(page, title)
     # the sections not measured again keep their stored results
-    assert _section(page, "Composite scenes from real shapes") == _section(page_before, "Composite scenes from real shapes")
+    kept = "Composite scenes from real shapes"
+    assert _section(page, kept) == _section(page_before, kept)
     assert main(["--assemble", "--dir", str(out), "--out", str(target)]) == 0
     assert "Skipped" in _section(target.read_text(), "Vertex noise")

@@ -54,7 +54,8 @@ def _sphere(subdivisions=2, seed=None):
 
 def _side_lengths(V, F):
     F = np.asarray(F)
-    return np.sort(np.concatenate([np.linalg.norm(V[F[:, a]] - V[F[:, b]], axis=1) for a, b in ((0, 1), (1, 2), (2, 0))]))
+    sides = [np.linalg.norm(V[F[:, a]] - V[F[:, b]], axis=1) for a, b in ((0, 1), (1, 2), (2, 0))]
+    return np.sort(np.concatenate(sides))
 
 
 def test_mesh_copies_form_one_closed_genus_0_surface_with_rigid_copies():
