@@ -7,7 +7,7 @@ import platform
 import resource
 import sys
 import time
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 from pathlib import Path
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -30,7 +30,6 @@ class Context:
     figures: Path
     quick: bool = False
     seed: int = 0
-    notes: list = field(default_factory=list)
 
     def path(self, rel: str) -> Path:
         return self.data / rel
@@ -61,11 +60,6 @@ def machine() -> str:
     except (OSError, ValueError, IndexError):
         pass
     return f"{cpu}, {os.cpu_count()} cores{mem}, Python {platform.python_version()}"
-
-
-def stamp() -> dict:
-    """Date and machine of a section's measurement."""
-    return {"date": time.strftime("%Y-%m-%d %H:%M UTC", time.gmtime()), "machine": machine()}
 
 
 def table(header: list[str], rows: list[list], align: str | None = None) -> str:

@@ -57,14 +57,13 @@ def cases(ctx):
 
 def score(mesh, res, vertices, gt, seed):
     """Recall of Phi, of each scale, and of random pairs."""
-    from intrinsym.evaluation import pair_recall
+    from intrinsym.evaluation import pair_recalls
 
-    rec = pair_recall(mesh, res, vertices, gt, tolerance=TOLERANCE)
-    per_scale = [pair_recall(mesh, res, vertices, gt, tolerance=TOLERANCE, pairs=sc.pairs) for sc in res.scales]
     n = len(res.samples.positions)
     rand = np.random.default_rng(seed).integers(0, n, size=(len(res.voting.pairs), 2))
-    chance = pair_recall(mesh, res, vertices, gt, tolerance=TOLERANCE, pairs=rand[rand[:, 0] != rand[:, 1]])
-    return rec, per_scale, chance
+    sets = [res.voting.pairs] + [sc.pairs for sc in res.scales] + [rand[rand[:, 0] != rand[:, 1]]]
+    scores = pair_recalls(mesh, res, vertices, gt, sets, tolerance=TOLERANCE)
+    return scores[0], scores[1:-1], scores[-1]
 
 
 def run(ctx) -> dict:

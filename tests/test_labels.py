@@ -186,6 +186,11 @@ def test_pair_recall_counts_ground_truth_pairs_a_detected_pair_matches():
     res.voting = SimpleNamespace(pairs=np.array([[min(a, b), max(a, b)], [e, c]]))
     assert pair_recall(mesh, res, feature, gt, tolerance=2.0) == pytest.approx(2 / 4)
     assert pair_recall(mesh, res, feature, gt, tolerance=2.0, pairs=np.zeros((0, 2), int)) == 0.0
+    # several sets at once: the same scores, in order
+    from intrinsym.evaluation import pair_recalls
+
+    sets = [res.voting.pairs, np.zeros((0, 2), int), res.voting.pairs[:1]]
+    assert pair_recalls(mesh, res, feature, gt, sets, tolerance=2.0) == pytest.approx([2 / 4, 0.0, 1 / 4])
 
 
 def test_map_agreement_confirms_the_pairs_a_dense_map_maps():

@@ -781,6 +781,9 @@ def test_vertex_noise_has_the_asked_mean_displacement():
     F = m.faces
     edges = np.unique(np.sort(np.concatenate([F[:, [0, 1]], F[:, [1, 2]], F[:, [2, 0]]]), axis=1), axis=0)
     mean_edge = np.linalg.norm(m.vertices[edges[:, 0]] - m.vertices[edges[:, 1]], axis=1).mean()
+    assert m.mean_edge_length == pytest.approx(mean_edge, rel=1e-12)
+    square = Mesh.from_arrays(np.array([[0, 0, 0], [1, 0, 0], [0, 1, 0], [1, 1, 0.0]]), np.array([[0, 1, 2], [1, 3, 2]]))
+    assert square.mean_edge_length == pytest.approx((4 + np.sqrt(2)) / 5)  # four sides and one diagonal
     for level in (0.25, 1.0):
         noisy = m.with_noise(level, rng=0)
         disp = np.linalg.norm(noisy.vertices - m.vertices, axis=1).mean()

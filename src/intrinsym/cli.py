@@ -139,7 +139,8 @@ def _largest_blob_option(p: argparse.ArgumentParser) -> None:
 #: the detector parameters the command line sets (flags named after them)
 _FLAG_PARAMETERS = ("eps_d", "p_e", "p_t", "pairs_per_sample", "alpha_sampling", "voting_scheme", "min_width",
                     "tol", "n_bins", "sigma_b", "profile", "sigma_b_local", "ssm_affinity", "ssm_max_pairs",
-                    "scale_min_share", "scm_sigma", "scm_coverage", "symmetry_split_quality", "symmetry_split_levels", "translation_bound")
+                    "scale_min_share", "scm_sigma", "scm_coverage", "symmetry_split_quality", "symmetry_split_levels",
+                    "translation_bound")
 
 
 def _check_render_installed(args) -> None:

@@ -466,7 +466,8 @@ def detect(shape, *, n_samples: int | None = None, rng=None, distance_method: st
     p_t = p["p_t"] if p["p_t"] is not None else min(1.0, p["pairs_per_sample"] * n / N)
     p_e = p["p_e"] if p["p_e"] is not None else min(1.0, p["set_pairs_per_sample"] * n / N)
     voting = vote(D, eps_d=p["eps_d"], p_e=p_e, p_t=p_t, min_width=p["min_width"] * h,
-                  tol=p["tol"] * h, scheme=p["voting_scheme"], max_rounds=p["max_rounds"], alpha_sampling=p["alpha_sampling"],
+                  tol=p["tol"] * h, scheme=p["voting_scheme"], max_rounds=p["max_rounds"],
+                  alpha_sampling=p["alpha_sampling"],
                   fresh_alpha=p["fresh_alpha"],
                   beta_radius=None if p["beta_radius"] is None else (p["beta_radius"][0] * h, p["beta_radius"][1] * h),
                   as_map=p["as_map"], map_agreement=p["map_agreement"],

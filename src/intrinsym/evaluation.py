@@ -62,17 +62,24 @@ def pair_recall(mesh, result, feature_vertices, feature_pairs, *, tolerance: flo
     tolerance : in sample spacings h.
     pairs : (m, 2) sample pairs to score (default: all symmetric pairs Phi).
     """
+    pairs = result.voting.pairs if pairs is None else pairs
+    return pair_recalls(mesh, result, feature_vertices, feature_pairs, [pairs], tolerance=tolerance)[0]
+
+
+def pair_recalls(mesh, result, feature_vertices, feature_pairs, pair_sets, *, tolerance: float = 2.0) -> list:
+    """:func:`pair_recall` of each of several sets of sample pairs, the feature points' neighbourhoods found once."""
     from .outputs.labels import samples_within
 
-    pairs = result.voting.pairs if pairs is None else np.asarray(pairs)
     if len(feature_pairs) == 0:
-        return float("nan")
+        return [float("nan")] * len(pair_sets)
     near = samples_within(mesh, result.samples, np.asarray(feature_vertices), tolerance * result.samples.spacing)
-    detected = {(int(a), int(b)) for a, b in pairs} | {(int(b), int(a)) for a, b in pairs}
-    hits = 0
-    for p, q in np.asarray(feature_pairs):
-        hits += any((i, j) in detected for i in near[p] for j in near[q])
-    return hits / len(feature_pairs)
+    out = []
+    for pairs in pair_sets:
+        pairs = np.asarray(pairs).reshape(-1, 2)
+        detected = {(int(a), int(b)) for a, b in pairs} | {(int(b), int(a)) for a, b in pairs}
+        hits = sum(any((i, j) in detected for i in near[p] for j in near[q]) for p, q in np.asarray(feature_pairs))
+        out.append(hits / len(feature_pairs))
+    return out
 
 
 def map_agreement(mesh, result, symmetry_map, pairs, *, tolerance: float = 2.0) -> float:

@@ -12,6 +12,7 @@ from __future__ import annotations
 import numpy as np
 
 from ..errors import InputError
+from .generate import _box
 from .mesh import Mesh
 from .region2d import Region2D
 
@@ -156,7 +157,7 @@ def mesh_copies_on_base(meshes, vertex: int, *, gap: float | None = None, spacin
         if not 0 <= v < len(m.vertices):
             raise InputError(f"vertex must be a vertex index below {len(m.vertices)} (every copy's), got {vertex!r}")
     rings = [_link(np.asarray(m.faces), v) for m in meshes]
-    edge = float(np.mean([np.linalg.norm(np.diff(m.vertices[m.edges], axis=1), axis=2).mean() for m in meshes]))
+    edge = float(np.mean([m.mean_edge_length for m in meshes]))
     gap = 1.5 * edge if gap is None else float(gap)
     placed = []
     for m, ring in zip(meshes, rings):
@@ -166,8 +167,9 @@ def mesh_copies_on_base(meshes, vertex: int, *, gap: float | None = None, spacin
         P = _standing(np.asarray(m.vertices) - m.vertices[v], tm.vertex_normals[v],
                       [m.vertices.mean(axis=0) - m.vertices[v], m.vertices[ring[0]] - m.vertices[v]])
         placed.append(P)
-    widths = [np.ptp(P[:, 0]) for P in placed]
-    spacing = 1.15 * max(max(widths), max(np.ptp(P[:, 1]) for P in placed)) if spacing is None else float(spacing)
+    if spacing is None:
+        spacing = 1.15 * max(max(np.ptp(P[:, 0]), np.ptp(P[:, 1])) for P in placed)
+    spacing = float(spacing)
     # the bar: a rounded box under the attachment points, its top at z = -gap
     n = len(meshes)
     vox = 2.0 * edge  # the bar is smooth: coarser than the copies
@@ -179,8 +181,7 @@ def mesh_copies_on_base(meshes, vertex: int, *, gap: float | None = None, spacin
     rad = 0.45 * depth
     axes = [np.arange(lo[d] - 2 * vox, hi[d] + 2 * vox, vox) for d in range(3)]
     G = np.stack(np.meshgrid(*axes, indexing="ij"), axis=-1)
-    q = np.abs(G - (lo + hi) / 2) - ((hi - lo) / 2 - rad)
-    sdf = np.linalg.norm(np.maximum(q, 0), axis=-1) + np.minimum(q.max(axis=-1), 0) - rad
+    sdf = _box(G, lo + rad, hi - rad) - rad  # a box with edges rounded by rad
     # level a hair off 0: grid points exactly on the surface give zero-area triangles
     bv, bf, _, _ = marching_cubes(sdf, level=1e-3 * vox, spacing=(vox, vox, vox))
     bv += np.array([a[0] for a in axes])
@@ -193,13 +194,13 @@ def mesh_copies_on_base(meshes, vertex: int, *, gap: float | None = None, spacin
     bar_faces = np.asarray(bar.faces)
     keep_bar = np.ones(len(bar_faces), bool)
     bridges = []
+    top = np.flatnonzero(np.abs(bar.vertices[:, 2] - bar.vertices[:, 2].max()) < 0.5 * vox)
     for k, (P, m, ring) in enumerate(zip(placed, meshes, rings)):
         keep_copy = ~(np.asarray(m.faces) == v).any(axis=1)
         shift = np.array([k * spacing, 0.0, 0.0])
         V.append(P + shift)
         F.append(np.asarray(m.faces)[keep_copy] + offset)
         labels.append(np.full(int(keep_copy.sum()), k + 1))
-        top = np.flatnonzero(np.abs(bar.vertices[:, 2] - bar.vertices[:, 2].max()) < 0.5 * vox)
         w = int(top[np.argmin(np.linalg.norm(bar.vertices[top, :2] - shift[:2], axis=1))])
         keep_bar &= ~(bar_faces == w).any(axis=1)
         b_ring = _link(bar_faces, w)

@@ -446,6 +446,12 @@ class Mesh:
         return _readonly(repeated | (self.face_areas <= ZERO_LENGTH_RTOL * self.extent**2))
 
     @cached_property
+    def mean_edge_length(self) -> float:
+        """Mean length of the distinct face sides (:attr:`edges`)."""
+        e = self.edges
+        return float(np.linalg.norm(self.vertices[e[:, 0]] - self.vertices[e[:, 1]], axis=1).mean())
+
+    @cached_property
     def edges(self) -> np.ndarray:
         """(E, 2) int64: the distinct face sides as sorted vertex pairs (row order)."""
         F = self.faces
@@ -571,9 +577,7 @@ class Mesh:
 
         if not (np.isfinite(level) and level >= 0):
             raise InputError(f"noise level must be a finite number >= 0, got {level!r}")
-        edges = self.edges
-        mean_edge = float(np.linalg.norm(self.vertices[edges[:, 0]] - self.vertices[edges[:, 1]], axis=1).mean())
-        sigma = level * mean_edge / np.sqrt(8.0 / np.pi)
+        sigma = level * self.mean_edge_length / np.sqrt(8.0 / np.pi)
         noisy = self.vertices + as_generator(rng).normal(0.0, sigma, self.vertices.shape)
         return Mesh.from_arrays(noisy, self.faces, source=f"{self.source} + noise {level:g}")
 
