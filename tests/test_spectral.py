@@ -88,6 +88,45 @@ def test_recovers_k_and_blocks_of_noisy_block_affinity(k, seed):
     assert set(res.qualities) == set(range(2, 11))
 
 
+@pytest.mark.parametrize("seed", range(3))
+def test_cpqr_starts_in_a_second_thread_change_nothing(seed):
+    # the CPQR-started descents run beside the incremental chain when numba has
+    # two threads; with one they run in order: the results must be the same bit
+    # for bit, and a k where the CPQR start wins must feed the chain's next k
+    import numba
+
+    rng = np.random.default_rng(seed)
+    a, _ = noisy_blocks(rng.integers(20, 81, size=6), rng, off=0.5)
+    before = numba.get_num_threads()
+    try:
+        numba.set_num_threads(1)
+        serial = self_tuning_spectral_clustering(a, rng=seed)
+        numba.set_num_threads(2)
+        threaded = self_tuning_spectral_clustering(a, rng=seed)
+    finally:
+        numba.set_num_threads(before)
+    np.testing.assert_array_equal(threaded.labels, serial.labels)
+    np.testing.assert_array_equal(threaded.rotated, serial.rotated)
+    assert dict(threaded.qualities) == dict(serial.qualities)
+    assert dict(threaded.iterations) == dict(serial.iterations)
+    # ... and both are cluster_rotate.m's chain where each k starts from the
+    # better of k - 1's two descents (written out here one after the other)
+    from intrinsym.clustering.spectral import DEFAULT_MAX_ITER, DEFAULT_STEP, DEFAULT_STOP_TOL, _cpqr_rotation, _rotate
+
+    v = np.asarray(serial.eigenvectors)
+    prev = None
+    for kk in range(2, 11):
+        x = v[:, :kk] if prev is None else np.column_stack([prev, v[:, kk - 1]])
+        res = _rotate(np.ascontiguousarray(x), DEFAULT_MAX_ITER, DEFAULT_STEP, DEFAULT_STOP_TOL, True)
+        res2 = _rotate(np.ascontiguousarray(v[:, :kk] @ _cpqr_rotation(v[:, :kk])), DEFAULT_MAX_ITER, DEFAULT_STEP,
+                       DEFAULT_STOP_TOL, True)
+        best = res2 if res2.quality > res.quality else res
+        assert serial.qualities[kk] == best.quality
+        prev = best.rotated
+    # the case exercises the CPQR starts: without them some k ends elsewhere
+    assert dict(self_tuning_spectral_clustering(a, rng=seed, cpqr_start=False).qualities) != dict(serial.qualities)
+
+
 BLOBS3 = ([(0, 0), (10, 0), (5, 8)], [0.3, 1.2, 0.6], [60, 150, 40])
 BLOBS5 = ([(0, 0), (12, 0), (0, 12), (12, 12), (6, 6)], [0.2, 1.0, 0.5, 1.2, 0.4], [30, 100, 60, 140, 40])
 

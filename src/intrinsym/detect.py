@@ -5,6 +5,7 @@ from __future__ import annotations
 import time
 
 import numpy as np
+from threadpoolctl import threadpool_limits
 
 from ._log import logger, progress
 from ._rng import as_generator
@@ -448,7 +449,6 @@ def detect(shape, *, n_samples: int | None = None, rng=None, distance_method: st
     """
     from .distances import intrinsic_distances
     from .sampling import sample_shape
-    from .voting import vote
 
     p = resolve_parameters(shape.kind, **parameters)
     _check_parameters(p)
@@ -459,6 +459,18 @@ def detect(shape, *, n_samples: int | None = None, rng=None, distance_method: st
     samples = sample_shape(shape, n, rng=gen)
     dist = intrinsic_distances(shape, samples, method=distance_method, workers=workers, cache=cache)
     timings["distances"] = time.perf_counter() - t0
+    # One BLAS thread from here on: the stages' own loops are numba's, on every
+    # core, and their BLAS calls are small (ARPACK's, the rotations'), where
+    # OpenBLAS's waiting threads only took cores from them (TOSCA centaur0,
+    # 3,000 samples: SCM stage 10.4 -> 8.6 s, the same result bit for bit)
+    with threadpool_limits(limits=1, user_api="blas"):
+        return _detect_on_distances(shape, n, samples, dist, p, gen, timings, t0)
+
+
+def _detect_on_distances(shape, n, samples, dist, p, gen, timings, t0):
+    """:func:`detect` after the distances: voting, scales, symmetries."""
+    from .voting import vote
+
     D = np.asarray(dist.matrix)
     h = samples.spacing
     t = time.perf_counter()

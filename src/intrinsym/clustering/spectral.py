@@ -51,12 +51,14 @@ from __future__ import annotations
 import logging
 import math
 import numbers
+from concurrent.futures import ThreadPoolExecutor
 from dataclasses import dataclass, field
 from types import MappingProxyType
 from typing import Mapping
 
 import numpy as np
 import scipy.linalg
+import numba
 from numba import njit, prange
 from scipy.sparse.linalg import ArpackError, ArpackNoConvergence, LinearOperator, eigsh
 
@@ -840,7 +842,7 @@ def _trial_cost(pt, sd, zt, i, j, dc, ds, di, dj, mx, sq):
     return total
 
 
-@njit(cache=True)
+@njit(cache=True, nogil=True)
 def _evrot(x, max_iter, step, stop_tol, adaptive):
     """Coordinate gradient descent over the Givens angles (``evrot.cpp``).
 
@@ -1185,7 +1187,9 @@ def self_tuning_spectral_clustering(
         For every ``k`` also descend from the rotation of Damle, Minden &
         Ying (2019) applied to ``V[:, :k]`` and keep the start that reaches
         the higher quality (the incremental start wins ties). False (with
-        ``adaptive_step=False``) reproduces ``cluster_rotate.m``.
+        ``adaptive_step=False``) reproduces ``cluster_rotate.m``. With more
+        than one numba thread these descents run in a second thread beside
+        the incremental ones, with the same results.
     dense_limit : int, default 200
         Components with at most this many points are solved by LAPACK
         ``eigh``; larger ones by ARPACK ``eigsh`` (``which='LA'``), falling
@@ -1320,27 +1324,46 @@ def self_tuning_spectral_clustering(
     iterations: dict[int, int] = {}
     rotated_k: dict[int, np.ndarray] = {}
     rotation_k: dict[int, np.ndarray] = {}
-    for kk in range(k_lo, k_hi + 1):
-        if kk == k_lo:
-            x = v_act[:, :kk]
-            embed = np.eye(kk)
-        else:  # cluster_rotate.m: Vcurr = [Vr{g-1}, V(:, group_num(g))]
-            x = np.column_stack([rotated_k[kk - 1], v_act[:, kk - 1]])
-            embed = np.eye(kk)
-            embed[: kk - 1, : kk - 1] = rotation_k[kk - 1]
-        res = _rotate(np.ascontiguousarray(x), max_iter, step, stop_tol, adaptive_step)
-        rot = embed @ res.rotation  # applies to v_act[:, :kk]
-        if cpqr_start and kk > 1:
-            r0 = _cpqr_rotation(v_act[:, :kk])
-            res2 = _rotate(np.ascontiguousarray(v_act[:, :kk] @ r0), max_iter, step, stop_tol, adaptive_step)
-            if res2.quality > res.quality:
-                res = res2
-                rot = r0 @ res2.rotation
-        rotated_k[kk] = res.rotated
-        rotation_k[kk] = rot
-        qualities[kk] = res.quality
-        costs[kk] = res.cost
-        iterations[kk] = res.iterations
+    def cpqr_descent(kk):
+        r0 = _cpqr_rotation(v_act[:, :kk])
+        return r0, _rotate(np.ascontiguousarray(v_act[:, :kk] @ r0), max_iter, step, stop_tol, adaptive_step)
+
+    # The CPQR starts depend on V only, not on the incremental chain: their
+    # descents run ahead in a second thread (the descent releases the GIL)
+    # while the chain descends in this one, and the chain waits for k's
+    # before it picks k's winner, the start of k + 1. The same results as
+    # one after the other in about half the time on two cores.
+    cpqr_ks = list(range(max(k_lo, 2), k_hi + 1)) if cpqr_start else []
+    pool = ThreadPoolExecutor(max_workers=1) if len(cpqr_ks) > 1 and numba.get_num_threads() > 1 else None
+    ahead = {}
+    try:
+        if pool is not None:
+            ahead = {kk: pool.submit(cpqr_descent, kk) for kk in cpqr_ks}
+        for kk in range(k_lo, k_hi + 1):
+            if kk == k_lo:
+                x = v_act[:, :kk]
+                embed = np.eye(kk)
+            else:  # cluster_rotate.m: Vcurr = [Vr{g-1}, V(:, group_num(g))]
+                x = np.column_stack([rotated_k[kk - 1], v_act[:, kk - 1]])
+                embed = np.eye(kk)
+                embed[: kk - 1, : kk - 1] = rotation_k[kk - 1]
+            res = _rotate(np.ascontiguousarray(x), max_iter, step, stop_tol, adaptive_step)
+            rot = embed @ res.rotation  # applies to v_act[:, :kk]
+            if kk in cpqr_ks:
+                r0, res2 = ahead[kk].result() if kk in ahead else cpqr_descent(kk)
+                if res2.quality > res.quality:  # the incremental start wins ties
+                    res = res2
+                    rot = r0 @ res2.rotation
+            rotated_k[kk] = res.rotated
+            rotation_k[kk] = rot
+            qualities[kk] = res.quality
+            costs[kk] = res.cost
+            iterations[kk] = res.iterations
+    finally:
+        if pool is not None:
+            for f in ahead.values():  # after an error: no descent left running
+                f.cancel()
+            pool.shutdown()
 
     best = max(qualities.values())
     chosen = max(kk for kk, q in qualities.items() if best - q <= tie)

@@ -25,20 +25,36 @@ def _passes(a1, b1, a2, b2, eps, tol):
     return (abs(a1 - b1) < eps * max(a1, b1) + tol) and (abs(a2 - b2) < eps * max(a2, b2) + tol)
 
 
+@njit(cache=True, inline="always")
+def _scan_row(D, rx, rxp, i, eps, tol, min_width, out, k, fill):
+    """Pairs (i, j > i) passing (1) against the pair with rows ``rx``, ``rxp``: their count, or (``fill``) written from ``out[k]``."""
+    n = D.shape[0]
+    c = 0
+    for j in range(i + 1, n):
+        # (1) first: it reads two short rows and fails for nearly every
+        # pair; D[i, j] (a pass over all of D) only for the few that pass
+        if _passes(rx[i], rxp[j], rx[j], rxp[i], eps, tol) and D[i, j] >= min_width:
+            if fill:
+                out[k + c, 0] = i
+                out[k + c, 1] = j
+            c += 1
+    return c
+
+
 @njit(cache=True, parallel=True)
 def _count_rows(D, x, xp, eps, tol, min_width):
     n = D.shape[0]
     counts = np.zeros(n, np.int64)
     rx = D[x]
     rxp = D[xp]
-    for i in prange(n):
-        c = 0
-        for j in range(i + 1, n):
-            # (1) first: it reads two short rows and fails for nearly every
-            # pair; D[i, j] (a pass over all of D) only for the few that pass
-            if _passes(rx[i], rxp[j], rx[j], rxp[i], eps, tol) and D[i, j] >= min_width:
-                c += 1
-        counts[i] = c
+    dummy = np.empty((0, 2), np.int64)
+    # rows i and n-1-i together: row i has n-1-i candidates, so each step
+    # costs n-1 and the threads' equal shares of steps are equal shares of
+    # work (row by row, the first thread got three quarters of it)
+    for h in prange((n + 1) // 2):
+        counts[h] = _scan_row(D, rx, rxp, h, eps, tol, min_width, dummy, 0, False)
+        if n - 1 - h != h:
+            counts[n - 1 - h] = _scan_row(D, rx, rxp, n - 1 - h, eps, tol, min_width, dummy, 0, False)
     return counts
 
 
@@ -47,13 +63,10 @@ def _fill_rows(D, x, xp, eps, tol, min_width, offsets, out):
     n = D.shape[0]
     rx = D[x]
     rxp = D[xp]
-    for i in prange(n):
-        k = offsets[i]
-        for j in range(i + 1, n):
-            if _passes(rx[i], rxp[j], rx[j], rxp[i], eps, tol) and D[i, j] >= min_width:  # as _count_rows
-                out[k, 0] = i
-                out[k, 1] = j
-                k += 1
+    for h in prange((n + 1) // 2):  # paired rows, as _count_rows
+        _scan_row(D, rx, rxp, h, eps, tol, min_width, out, offsets[h], True)
+        if n - 1 - h != h:
+            _scan_row(D, rx, rxp, n - 1 - h, eps, tol, min_width, out, offsets[n - 1 - h], True)
 
 
 def pairs_satisfying(D: np.ndarray, pair, *, eps_d: float, tol: float = 0.0, min_width: float = 0.0) -> np.ndarray:
@@ -139,18 +152,34 @@ def _greedy_matching(pairs, order, n):
 
 @njit(cache=True, parallel=True)
 def _consistency(D, pairs, eps, tol):
-    # (1) is symmetric in its two pairs (for a symmetric D): one test fills both entries
+    # Every row in full, though (1) is symmetric in its two pairs (for a
+    # symmetric D) and the upper triangle would do: the mirrored write
+    # A[b, a] touched a new cache line per test and the triangle left one
+    # thread three quarters of the work. Each row gathers its four distances
+    # first, then tests them without branches.
     m = pairs.shape[0]
-    A = np.zeros((m, m), np.bool_)
+    first = pairs[:, 0].copy()
+    second = pairs[:, 1].copy()
+    A = np.empty((m, m), np.bool_)
     for a in prange(m):
-        x = pairs[a, 0]
-        xp = pairs[a, 1]
-        for b in range(a + 1, m):
-            i = pairs[b, 0]
-            j = pairs[b, 1]
-            ok = _passes(D[x, i], D[xp, j], D[x, j], D[xp, i], eps, tol)
-            A[a, b] = ok
-            A[b, a] = ok
+        rx = D[first[a]]
+        rxp = D[second[a]]
+        g1 = np.empty(m)
+        g2 = np.empty(m)
+        g3 = np.empty(m)
+        g4 = np.empty(m)
+        for b in range(m):
+            i = first[b]
+            j = second[b]
+            g1[b] = rx[i]
+            g2[b] = rxp[j]
+            g3[b] = rx[j]
+            g4[b] = rxp[i]
+        row = A[a]
+        for b in range(m):
+            row[b] = (abs(g1[b] - g2[b]) < eps * max(g1[b], g2[b]) + tol) & \
+                (abs(g3[b] - g4[b]) < eps * max(g3[b], g4[b]) + tol)  # _passes, branch-free
+        row[a] = False
     return A
 
 
