@@ -4,9 +4,9 @@ The paper's own comparisons: one-pair against two-pair voting (Fig. 6), the
 IDP against Sec. 5's simpler signatures (mean supporting width, the pair's
 own width), the SCM with and without the translation upper bound (Sec. 6),
 and the distance method (exact MMP, the paper's, against fast marching and
-the heat method; exact MMP costs tens of minutes per 3,000-sample mesh here,
-so its effect is measured through the distance section's errors, not by
-detection). The defaults' own choices: voting's stop (pairs per
+the heat method; exact MMP costs minutes to tens of minutes per
+3,000-sample mesh here, so it runs on the first 3D scene seed and on
+TOSCA centaur0 only, about 6 minutes each). The defaults' own choices: voting's stop (pairs per
 sample, for p_t), its keep threshold (set pairs per sample, for p_e) and the
 near-identity guard (min_width). Measured on the generated scenes (2D seeds
 0-4, 3D seeds 0-2: figures together, each figure) and on TOSCA feature
@@ -19,7 +19,8 @@ import numpy as np
 
 from ._common import f2, progress, table
 
-#: (label, parameter overrides, distance method or None, which shapes: "all", "3d" or "2d")
+#: (label, parameter overrides, distance method or None, which shapes: "all", "3d", "2d" or
+#: "3d-few" (the first 3D scene seed and the meshes of EXACT_MESHES))
 VARIANTS = [
     ("defaults", {}, None, "all"),
     ("one-pair voting (Fig. 6c)", {"voting_scheme": "one-pair"}, None, "all"),
@@ -27,6 +28,7 @@ VARIANTS = [
     ("signature: pair width d(p, q)", {"profile": "width"}, None, "all"),
     ("no translation upper bound", {"translation_bound": False}, None, "all"),
     ("distances: heat method", {}, "heat", "3d"),
+    ("distances: exact MMP (the paper's)", {}, "exact", "3d-few"),
     ("pairs per sample x 2/3 (p_t)", {"pairs_per_sample": "x2/3"}, None, "all"),
     ("pairs per sample x 4/3 (p_t)", {"pairs_per_sample": "x4/3"}, None, "all"),
     ("set pairs per sample 0.0125 (p_e)", {"set_pairs_per_sample": 0.0125}, None, "all"),
@@ -35,6 +37,8 @@ VARIANTS = [
     ("near-identity guard 6 h", {"min_width": 6.0}, None, "all"),
 ]
 FEATURE_MESHES = ["cat0", "centaur0"]
+#: exact MMP's feature meshes: centaur0's 3,000 rows take about 6 minutes on 2 cores, cat0's about 22
+EXACT_MESHES = ["centaur0"]
 GOAL = 0.5
 
 
@@ -60,7 +64,8 @@ def run(ctx) -> dict:
 
     variants = ctx.pick(VARIANTS, [v for v in VARIANTS if v[0] in ("defaults", "one-pair voting (Fig. 6c)",
                                                                    "signature: pair width d(p, q)",
-                                                                   "distances: heat method")])
+                                                                   "distances: heat method",
+                                                                   "distances: exact MMP (the paper's)")])
     scenes = [("2D, 2 figures", figures_on_base(2), 2, None, None, ctx.pick([0, 1, 2, 3, 4], [0])),
               ("2D, 3 figures", figures_on_base(3), 3, None, None, ctx.pick([0, 1, 2, 3, 4], [])),
               ("3D, 3 figures", figures_on_base_mesh(3, voxel=ctx.pick(0.6, 1.2)), 3, ctx.pick(0.6, 1.2),
@@ -70,9 +75,9 @@ def run(ctx) -> dict:
     rows = []
     for label, overrides, method, where in variants:
         for name, shape, k, voxel, n, seeds in scenes:
-            if where == "3d" and shape.kind != "mesh" or where == "2d" and shape.kind == "mesh":
+            if where in ("3d", "3d-few") and shape.kind != "mesh" or where == "2d" and shape.kind == "mesh":
                 continue
-            for seed in seeds:
+            for seed in (seeds[:1] if where == "3d-few" else seeds):
                 progress(f"ablations: {label}, {name}, seed {seed}")
                 p = dict(_params(overrides, shape.kind), distance_method=method)
                 res, g, copies = scene_run(shape, k, seed, p, voxel, n, cache=True)  # the variants share distances
@@ -80,7 +85,7 @@ def run(ctx) -> dict:
                              "after_distances": res.timings["total"] - res.timings["distances"],
                              "distances": res.timings["distances"]})
         for name, mesh, (vertices, gt) in meshes:
-            if where == "2d":
+            if where == "2d" or where == "3d-few" and name not in EXACT_MESHES:
                 continue
             progress(f"ablations: {label}, {name}")
             res = detect(mesh, n_samples=ctx.pick(3000, 400), rng=ctx.seed, distance_method=method,
@@ -174,8 +179,9 @@ def render(res: dict, ctx, figures) -> str:
     out = [f"Each row changes one thing from the defaults. Scenes: runs with the figures together found (IoU >= "
            f"{res['goal']}), then runs with each figure found; feature meshes: pair recall of Phi, then of the best "
            "scale (tolerance 2 h); the mean time after the distances over the row's runs. Exact MMP (the paper's "
-           "distances) is not run here: tens of minutes per 3,000-sample mesh (the distance section's estimates); that "
-           "section gives fast marching's error against it.", "",
+           "distances) runs on the first 3D scene seed and on TOSCA centaur0 only: minutes to tens of minutes per "
+           "3,000-sample mesh (the distance section's estimates); the comparison of the distance methods below "
+           "counts the defaults on the same runs.", "",
            table(["variant"] + [f"{n}: together, each" for n in scene_names] +
                  [f"{n}: Phi, best scale" for n in mesh_names] + ["after distances s"], body), ""]
     base = s.get("defaults")

@@ -1,7 +1,8 @@
 """Speed: per-stage times next to the paper's Table 1, the SSM against pyemd, scaling with the sample count.
 
 - Table 1: the defaults, seed 0, distances computed (cache off) but, as in
-  the paper's table, not counted in "after distances".
+  the paper's table, not counted in "after distances"; three runs per
+  shape, the one of median time after the distances reported.
 - The SSM against pyemd (1.1.0, the paper's EMD-hat of Pele & Werman) on the
   same profiles in one run: ours computes the full matrix, pyemd a random
   subset of its entries, timed and extrapolated; the two are compared on it.
@@ -30,6 +31,8 @@ SCALING_N = [500, 1000, 2000, 3000, 5000, 10000]
 #: issue 5's goals
 GOALS = dict(end_to_end_3000=60.0, after_distances_3d=15.0, end_to_end_2d=3.0, n10k_seconds=600.0, n10k_gb=8.0)
 STAGES = ["distances", "voting", "ssm", "scm"]
+#: runs per Table 1 shape (the median is reported)
+REPEATS = 3
 
 
 def _table1(ctx):
@@ -44,10 +47,20 @@ def _table1(ctx):
         progress(f"speed, table 1: {rel}")
         shape = load_shape(ctx.path(rel), largest_blob=True)
         n = None if not ctx.quick else (300 if shape.kind == "mesh" else None)
-        res = detect(shape, n_samples=n, rng=ctx.seed, cache=False)
+        # REPEATS runs (the same result each time: same seed): this machine's
+        # times vary by about 10% from run to run; the run of median time after
+        # the distances is reported, and every run's time beside it
+        runs = [detect(shape, n_samples=n, rng=ctx.seed, cache=False) for _ in range(ctx.pick(REPEATS, 1))]
+        after = [_after_distances(r.timings) for r in runs]
+        res = runs[int(np.argsort(after)[len(after) // 2])]
         rows[rel] = {"kind": shape.kind, "samples": len(res.samples), "pairs": len(res.voting.pairs),
-                     "scales": len(res.scales), **{k: float(v) for k, v in res.timings.items()}}
+                     "scales": len(res.scales), **{k: float(v) for k, v in res.timings.items()},
+                     "after_distances_runs": [float(a) for a in after]}
     return rows
+
+
+def _after_distances(t) -> float:
+    return t["voting"] + t["ssm"] + t["scm"]
 
 
 def _pyemd(ctx):
@@ -140,24 +153,31 @@ def render(res: dict, ctx, figures) -> str:
     out = []
     t1 = res["table1"]
     if t1:
-        rows = [[f"paper: {m}", f"{s:,}", tv, f"{sp:,}", ts, nl, tc, tv + ts + tc, ""]
+        rows = [[f"paper: {m}", f"{s:,}", tv, f"{sp:,}", ts, nl, tc, tv + ts + tc, "", ""]
                 for m, s, tv, sp, ts, nl, tc in PAPER_TABLE_1]
         for rel, r in t1.items():
-            after = r["voting"] + r["ssm"] + r["scm"]
+            runs = r.get("after_distances_runs", [_after_distances(r)])
             rows.append([rel, f"{r['samples']:,}", f2(r["voting"]), f"{r['pairs']:,}", f2(r["ssm"]), r["scales"],
-                         f2(r["scm"]), f2(after), f2(r["total"])])
+                         f2(r["scm"]), f2(_after_distances(r)), ", ".join(f2(a) for a in runs), f2(r["total"])])
+        n_runs = max(len(r.get("after_distances_runs", [0])) for r in t1.values())
         out += ["**Stage times against the paper's Table 1** (defaults, seed 0; the paper's machine: 3.4 GHz Intel, "
-                "2012; like the paper, \"after distances\" leaves the distances out; \"end to end\" has them):", "",
+                "2012; like the paper, \"after distances\" leaves the distances out; \"end to end\" has them). "
+                f"Each shape ran {n_runs} time(s); the stages are those of the run with the median time after the "
+                "distances, and the next column lists every run's:", "",
                 table(["model", "#s", "t_vote s", "#sp", "t_ssm s", "#l", "t_scm s", "after distances s",
-                       "end to end s"], rows), ""]
+                       "every run s", "end to end s"], rows), ""]
         d2 = [r["total"] for r in t1.values() if r["kind"] == "region2d"]
-        d3 = [r["voting"] + r["ssm"] + r["scm"] for r in t1.values() if r["kind"] == "mesh"]
+        d3 = [_after_distances(r) for r in t1.values() if r["kind"] == "mesh"]
+        d3_all = [a for r in t1.values() if r["kind"] == "mesh" for a in r.get("after_distances_runs", [])]
         if d2:
             out.append(f"- Goal 2D, 500 samples, end to end <= {GOALS['end_to_end_2d']:.0f} s: {span(d2)} s, **"
                        f"{'met' if max(d2) <= GOALS['end_to_end_2d'] else 'not met'}**.")
         if d3:
-            out.append(f"- Goal 3D, stages after the distances <= {GOALS['after_distances_3d']:.0f} s: {span(d3)} s, **"
-                       f"{'met' if max(d3) <= GOALS['after_distances_3d'] else 'not met'}**.")
+            out.append(f"- Goal 3D, stages after the distances <= {GOALS['after_distances_3d']:.0f} s: {span(d3)} s "
+                       f"(medians), **{'met' if max(d3) <= GOALS['after_distances_3d'] else 'not met'}**"
+                       + (f"; single runs {span(d3_all)} s, "
+                          f"{sum(a <= GOALS['after_distances_3d'] for a in d3_all)} of {len(d3_all)} within it"
+                          if len(d3_all) > len(d3) else "") + ".")
         out.append("- The paper reports that 85% of its SSM time was the EMD (Sec. 7); below, ours against pyemd.")
         out.append("")
     p = res["pyemd"]

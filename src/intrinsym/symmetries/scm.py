@@ -79,7 +79,7 @@ def _nearest_offset(O, cand, p, t0, t1, t2, sign):
 
 
 @njit(cache=True, parallel=True)
-def _translation_bounds(D, X, O, cand, stride):
+def _translation_bounds(D, idx, X, O, cand, stride):
     m, kc = cand.shape
     out = np.full((m, kc - 1), np.inf)
     for a in prange(m):
@@ -102,7 +102,7 @@ def _translation_bounds(D, X, O, cand, stride):
                 if back != p or bd > 0.25 * tt:
                     continue
                 # how far f (a -> b, p -> f(p)) is from an isometry: |d(a, p) - d(f(a), f(p))|
-                dev = D[a, p] - D[b, best]
+                dev = D[idx[a], idx[p]] - D[idx[b], idx[best]]
                 total += dev * dev
                 count += 1
             if count > 0:
@@ -110,13 +110,25 @@ def _translation_bounds(D, X, O, cand, stride):
     return out
 
 
+@njit(cache=True)
+def _finite_max(S):
+    """The largest finite entry of S (0 when there is none)."""
+    best = -np.inf
+    for v in S.ravel():
+        if v > best and v < np.inf:
+            best = v
+    return best if best > -np.inf else 0.0
+
+
 def translation_bounds(D_local: np.ndarray, X: np.ndarray, knn: int,
-                       max_points: int = 128) -> tuple[np.ndarray, np.ndarray]:
+                       max_points: int = 128, points=None) -> tuple[np.ndarray, np.ndarray]:
     """Upper bounds D_t for each point and its ``knn`` Euclidean neighbours.
 
     Parameters
     ----------
-    D_local : (m, m) intrinsic distances between the points.
+    D_local : (m, m) intrinsic distances between the points; or, with
+        ``points``, the distances between all samples, of which the points
+        are ``points`` (read in place: no m x m copy).
     X : (m, d) their positions, d = 2 or 3 (a translation is a rigid map of the embedding).
     knn : neighbours per point.
     max_points : the RMS of eq. (2) runs over every ``ceil(m / max_points)``-th
@@ -140,7 +152,8 @@ def translation_bounds(D_local: np.ndarray, X: np.ndarray, knn: int,
     X3 = np.zeros((m, 3))
     X3[:, :X.shape[1]] = X
     offsets = np.ascontiguousarray(X3[cand] - X3[:, None, :])
-    bound = _translation_bounds(np.ascontiguousarray(D_local), X3, offsets, cand, stride)
+    idx = np.arange(m, dtype=np.int64) if points is None else np.ascontiguousarray(points, np.int64)
+    bound = _translation_bounds(np.ascontiguousarray(D_local), idx, X3, offsets, cand, stride)
     return nbr, bound
 
 
@@ -226,19 +239,21 @@ def symmetry_correspondence(D: np.ndarray, positions: np.ndarray, voting, scale_
         np.minimum.at(S, (li[ok], lj[ok]), d_f)
         np.minimum.at(S, (lj[ok], li[ok]), d_f)
         used += 1
-    finite = np.isfinite(S)
-    if finite.any():
-        S[finite] -= S[finite].min()
+    # whole-matrix operations instead of boolean-mask ones (inf - x = inf and
+    # exp(-inf) = 0 leave the unknown entries as they were): the same values,
+    # without the m^2 gathers and scatters of S[finite] (m = 3,000 on the largest scales)
+    s_min = S.min() if m else np.inf
+    if np.isfinite(s_min):
+        S -= s_min
     if translation_bound and m > 1:
-        nbr, bound = translation_bounds(D[np.ix_(points, points)], positions[points], knn)
+        nbr, bound = translation_bounds(D, positions[points], knn, points=points)
         rows = np.repeat(np.arange(m), nbr.shape[1])
         cols = nbr.ravel()
         b = bound.ravel()
         np.minimum.at(S, (rows, cols), b)
         np.minimum.at(S, (cols, rows), b)
     np.fill_diagonal(S, 0.0)
-    finite = np.isfinite(S)
-    s_max = S[finite].max() if finite.any() else 0.0
+    s_max = _finite_max(S)
     if translation_bound and s_max_samples > 0 and m > 2:
         from .._rng import as_generator
 
@@ -248,8 +263,9 @@ def symmetry_correspondence(D: np.ndarray, positions: np.ndarray, voting, scale_
         far_b = far_translation_bounds(D[np.ix_(points, points)], positions[points], far)
         if np.isfinite(far_b).any():
             s_max = max(s_max, float(far_b[np.isfinite(far_b)].max()))
-    C = np.zeros((m, m))
     if s_max > 0:
-        C[finite] = np.exp(-((S[finite] / (sigma * s_max)) ** 2))
+        C = np.exp(-((S / (sigma * s_max)) ** 2))
+    else:
+        C = np.zeros((m, m))
     np.fill_diagonal(C, 0.0)
     return SymmetryCorrespondence(points=points, dissimilarity=S, affinity=C, n_representatives=used)
