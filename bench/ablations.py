@@ -190,12 +190,12 @@ def render(res: dict, ctx, figures) -> str:
         for label, v in s.items():
             if label == "defaults":
                 continue
-            d_sc = sum(v["scenes"][n][1] - base["scenes"][n][1] for n in v["scenes"] if n in base["scenes"])
-            d_g = sum(v["scenes"][n][0] - base["scenes"][n][0] for n in v["scenes"] if n in base["scenes"])
-            d_f = [v["features"][n][0] - base["features"][n][0] for n in v["features"] if n in base["features"]]
-            notes.append(f"{label}: figures together {d_g:+d} runs, each figure {d_sc:+d}"
-                         + (f", recall of Phi {np.mean(d_f):+.2f}" if d_f else ""))
-        out.append("- Against the defaults: " + "; ".join(notes) + ".")
+            # against the defaults on this variant's own runs (some variants run on fewer shapes)
+            keys = {(r["shape"], r["seed"]) for r in rows if r["variant"] == label}
+            a, b = _score(rows, label, keys), _score(rows, "defaults", keys)
+            notes.append(f"{label}: figures together {a[1] - b[1]:+d} runs, each figure {a[0] - b[0]:+d}"
+                         + (f", recall of Phi {a[2] - b[2]:+.2f}" if a[2] == a[2] else "") + f" ({len(keys)} runs)")
+        out.append("- Against the defaults on the same runs: " + "; ".join(notes) + ".")
         out += _choices(rows)
         better = [label for label, v in s.items() if label != "defaults" and _beats(v, base)]
         out.append("- One-change variants at least as good as the defaults on every scene tally and every recall, "

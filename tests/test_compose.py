@@ -78,6 +78,23 @@ def test_mesh_copies_form_one_closed_genus_0_surface_with_rigid_copies():
     assert len({tuple(e) for e in E.tolist()}) == len(E)
 
 
+def test_thinner_bar_is_a_smaller_base_with_the_same_copies():
+    from intrinsym.shapes.mesh import _face_areas
+
+    copies = [_sphere(3), _sphere(3, seed=1)]
+    base_area, copy_area = [], []
+    for width in (1.0, 0.4):  # both above the bar's floor of 3 of its voxels across
+        mesh, labels = mesh_copies_on_base(copies, 5, bar_width=width)
+        top = mesh.topology()
+        assert top.n_components == 1 and top.is_closed and top.is_manifold
+        area = _face_areas(np.asarray(mesh.vertices), np.asarray(mesh.faces))
+        base_area.append(area[labels == 0].sum())
+        copy_area.append(area[labels > 0].sum())
+    # the bar's area goes with its width and depth, both 0.4 times as large
+    assert 0.3 < base_area[1] / base_area[0] < 0.5
+    assert np.isclose(copy_area[0], copy_area[1], rtol=1e-12)
+
+
 def test_mesh_copies_errors():
     import trimesh
 
