@@ -59,8 +59,10 @@ def pose_isometry(pose_a, pose_b, eps_d, n_points=300, rng=0):
     mats = []
     for pose in (pose_a, pose_b):
         V, F = np.asarray(pose.vertices), np.asarray(pose.faces)
-        # each vertex as a point of one of its faces, a hair inside it (samples lie strictly inside faces)
-        face = np.array([np.flatnonzero((F == v).any(axis=1))[0] for v in verts])
+        # each vertex as a point of its first face, a hair inside it (samples lie strictly inside faces)
+        first_face = np.full(len(V), len(F), np.int64)
+        np.minimum.at(first_face, F.ravel(), np.arange(F.size) // 3)
+        face = first_face[verts]
         bary = np.where(F[face] == verts[:, None], 0.998, 0.001)
         s = Samples(positions=np.einsum("ij,ijk->ik", bary, V[F[face]]),
                     spacing=float(np.sqrt(pose.area / n_points)), face=face, barycentric=bary, vertex=verts)

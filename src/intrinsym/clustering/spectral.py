@@ -56,9 +56,9 @@ from dataclasses import dataclass, field
 from types import MappingProxyType
 from typing import Mapping
 
+import numba
 import numpy as np
 import scipy.linalg
-import numba
 from numba import njit, prange
 from scipy.sparse.linalg import ArpackError, ArpackNoConvergence, LinearOperator, eigsh
 
