@@ -331,3 +331,75 @@ def test_3d_copies_together_at_one_scale():
 
 def test_3d_each_copy_at_a_smaller_scale():
     assert min(_scene3d_ious(0)[1]) >= 0.5
+
+
+def _fingerprint(res):
+    return ([s.pairs.tolist() for s in res.scales], [s.labels.tolist() for s in res.scales],
+            [[t.samples.tolist() for t in s.symmetries] for s in res.scales], res.scale_labels.tolist())
+
+
+def test_scm_built_ahead_in_a_thread_gives_the_same_result(scene, monkeypatch):
+    import numba
+
+    import intrinsym.detect as det
+
+    if numba.get_num_threads() < 2:
+        pytest.skip("one numba thread: the SCM is never built ahead")
+    built = []
+    orig = det._one_ahead
+
+    def spy(fn, items, ahead):
+        built.append(ahead)
+        return orig(fn, items, ahead)
+
+    monkeypatch.setattr(det, "_one_ahead", spy)
+    ahead = detect(scene, n_samples=500, rng=5, cache=False)
+    monkeypatch.setattr(det, "_threadsafe_numba", lambda: False)
+    serial = detect(scene, n_samples=500, rng=5, cache=False)
+    assert built == [True, False] and len(ahead.scales) > 1
+    assert _fingerprint(ahead) == _fingerprint(serial)
+    # bit for bit because the SCM draws nothing from the generator (so the
+    # clustering's draws keep their order); with random far pairs it draws,
+    # and the SCMs are built one after the other
+    gen = np.random.default_rng(0)
+    before = gen.bit_generator.state
+    det._scm_of_scale(np.asarray(_distances(serial, scene)), serial.samples.positions, serial.voting,
+                      serial.scales[0].pair_indices, None, det.resolve_parameters("region2d"), gen)
+    assert gen.bit_generator.state == before
+    built.clear()
+    monkeypatch.setattr(det, "_threadsafe_numba", lambda: True)
+    detect(scene, n_samples=300, rng=5, cache=False, scm_smax_samples=50)
+    assert built == [False]
+
+
+def _distances(res, shape):
+    from intrinsym.distances import intrinsic_distances
+
+    return intrinsic_distances(shape, res.samples, cache=False).matrix
+
+
+def test_one_ahead_keeps_order_and_runs_at_most_one_ahead():
+    import threading
+
+    from intrinsym.detect import _one_ahead
+
+    started, lock = [], threading.Lock()
+
+    def fn(x):
+        with lock:
+            started.append(x)
+        return x * x
+
+    got = []
+    for y in _one_ahead(fn, [1, 2, 3, 4, 5], True):
+        # when item k is handed out, at most k + 1 have been started
+        got.append(y)
+        assert len(started) <= len(got) + 1
+    assert got == [1, 4, 9, 16, 25] and sorted(started) == [1, 2, 3, 4, 5]
+    assert list(_one_ahead(fn, [3], True)) == [9] and list(_one_ahead(fn, [], True)) == []
+
+    def boom(x):
+        raise ValueError(f"item {x}")
+
+    with pytest.raises(ValueError, match="item 1"):
+        list(_one_ahead(boom, [1, 2], True))

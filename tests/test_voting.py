@@ -36,6 +36,28 @@ def test_criterion_matches_brute_force(eps, tol, mw):
         np.testing.assert_array_equal(got, _brute(D, x, xp, eps, tol, mw))
 
 
+@settings(max_examples=60, deadline=None)
+@given(st.integers(0, 10_000), st.floats(0.001, 1.5), st.floats(0.0, 0.3), st.floats(0.0, 1.0),
+       st.booleans())
+def test_criterion_windows_miss_no_pair(seed, eps, tol, mw, rough):
+    # pairs_satisfying tests only the j whose d(x', j) lies in a window around
+    # d(x, i); on ties (values on a coarse grid), infinities and any eps it
+    # must still find exactly the brute-force set
+    rng = np.random.default_rng(seed)
+    D = _random_D(40, seed)
+    if rough:
+        D = np.round(D * 4) / 4
+        far = rng.choice(40, 3, replace=False)
+        D[far, :] = np.inf
+        D[:, far] = np.inf
+        D[far, far] = 0.0
+    x, xp = rng.choice(40, 2, replace=False)
+    got = pairs_satisfying(D, (x, xp), eps_d=eps, tol=tol, min_width=mw)
+    with np.errstate(invalid="ignore"):  # inf - inf in the brute force: no pair, as in the kernel
+        want = _brute(D, x, xp, eps, tol, mw)
+    np.testing.assert_array_equal(got, want)
+
+
 def test_criterion_is_label_free():
     D = _random_D(50, 1)
     a = pairs_satisfying(D, (3, 9), eps_d=0.1)

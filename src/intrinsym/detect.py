@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import time
 
+import numba
 import numpy as np
 from threadpoolctl import threadpool_limits
 
@@ -380,27 +381,72 @@ def scales_and_symmetries(D, positions, voting, p, gen, timings):
     t = time.perf_counter()
     widths = D[voting.pairs[:, 0], voting.pairs[:, 1]]
     deviation = set_deviations(D, voting)  # the same for every scale
+    n = len(D)
+    threads = numba.get_num_threads()  # numba's thread count is per thread: the second one gets ours
+
+    def scm_of(members):
+        numba.set_num_threads(threads)
+        return _scm_of_scale(D, positions, voting, members, deviation, p, gen)
+
+    # The next scale's SCM is built in a second thread while this one's is
+    # clustered: the clustering is mostly serial (ARPACK, the rotations), the
+    # SCM's kernels are numba-parallel, so together they fill the cores.
+    # Without random far pairs (scm_smax_samples = 0, the default) the SCM
+    # draws nothing from gen, so the clustering's draws come in the same order
+    # and the result is the same bit for bit (tests/test_detect.py).
+    ahead = p["scm_smax_samples"] == 0 and threads > 1 and _threadsafe_numba()
     scales = []
     with progress(len(found), "symmetries (SCM)", unit="scale") as bar:
-        for members in found:
-            scales.append(_symmetries_of_scale(D, positions, voting, members, widths, deviation, p, gen))
+        for members, scm in zip(found, _one_ahead(scm_of, found, ahead)):
+            scales.append(_symmetries_of_scale(scm, n, voting, members, widths, p, gen))
             bar.update(1)
     scales.sort(key=lambda s: -s.scale)
     timings["scm"] = time.perf_counter() - t
     return profiles, scale_labels, tuple(scales)
 
 
-def _symmetries_of_scale(D, positions, voting, members, widths, deviation, p, gen) -> Scale:
-    """Sec. 6 for one scale cluster: its SCM, the nested clustering, void clusters."""
+def _threadsafe_numba() -> bool:
+    """Whether numba's parallel kernels may run from two threads at once (not its workqueue layer)."""
+    try:
+        return numba.threading_layer() != "workqueue"
+    except ValueError:  # no parallel kernel has run yet: no layer chosen
+        return False
+
+
+def _one_ahead(fn, items, ahead: bool):
+    """``fn(item)`` for each item in order; with ``ahead``, the next one computed in a thread meanwhile.
+
+    One ahead only: an SCM holds two m x m matrices (144 MB at m = 3,000),
+    so at most two are alive at once.
+    """
+    if not ahead or len(items) < 2:
+        yield from map(fn, items)
+        return
+    from concurrent.futures import ThreadPoolExecutor
+
+    with ThreadPoolExecutor(max_workers=1) as pool:
+        nxt = pool.submit(fn, items[0])
+        for k in range(len(items)):
+            cur = nxt.result()
+            nxt = pool.submit(fn, items[k + 1]) if k + 1 < len(items) else None
+            yield cur
+
+
+def _scm_of_scale(D, positions, voting, members, deviation, p, gen):
+    """Sec. 6 for one scale cluster: its SCM."""
     from .symmetries import symmetry_correspondence
 
-    scm = symmetry_correspondence(D, positions, voting, members, sigma=p["scm_sigma"], coverage=p["scm_coverage"],
-                                  knn=p["scm_knn"], translation_bound=p["translation_bound"],
-                                  s_max_samples=p["scm_smax_samples"], rng=gen, set_deviation=deviation)
+    return symmetry_correspondence(D, positions, voting, members, sigma=p["scm_sigma"], coverage=p["scm_coverage"],
+                                   knn=p["scm_knn"], translation_bound=p["translation_bound"],
+                                   s_max_samples=p["scm_smax_samples"], rng=gen, set_deviation=deviation)
+
+
+def _symmetries_of_scale(scm, n, voting, members, widths, p, gen) -> Scale:
+    """Sec. 6 for one scale cluster after its SCM (of ``n`` samples): the nested clustering, void clusters."""
     labels = _cluster_nested(scm.affinity, p["k_max_symmetries"], gen, p["symmetry_split_quality"],
                              p["symmetry_split_levels"])
     pairs = voting.pairs[members]
-    local = np.full(len(D), -1, np.int64)
+    local = np.full(n, -1, np.int64)
     local[scm.points] = np.arange(len(scm.points))
     la, lb = labels[local[pairs[:, 0]]], labels[local[pairs[:, 1]]]
     syms = []

@@ -25,48 +25,70 @@ def _passes(a1, b1, a2, b2, eps, tol):
     return (abs(a1 - b1) < eps * max(a1, b1) + tol) and (abs(a2 - b2) < eps * max(a2, b2) + tol)
 
 
-@njit(cache=True, inline="always")
-def _scan_row(D, rx, rxp, i, eps, tol, min_width, out, k, fill):
-    """Pairs (i, j > i) passing (1) against the pair with rows ``rx``, ``rxp``: their count, or (``fill``) written from ``out[k]``."""
-    n = D.shape[0]
+@njit(cache=True)
+def _window(a, eps, tol):
+    """A range of b holding every b with ``|a - b| < eps * max(a, b) + tol``, a little wider.
+
+    For b >= a the inequality is b (1 - eps) < a + tol, for b < a it is
+    b > a (1 - eps) - tol (any signs). The ends are widened by a relative
+    1e-9 so that rounding, in them or in the test, cannot drop a b; the
+    exact test follows.
+    """
+    if eps >= 1.0:
+        return -np.inf, np.inf
+    slack = 1e-9 * (abs(a) + abs(tol)) + 1e-300
+    return a * (1.0 - eps) - tol - slack, (a + tol) / (1.0 - eps) + slack
+
+
+@njit(cache=True)
+def _scan_row(D, rx, rxp, order, vals, i, eps, tol, min_width, out, k, fill):
+    """Pairs (i, j > i) passing (1) against the pair with rows ``rx``, ``rxp``: their count, or (``fill``) written from ``out[k]``.
+
+    The first equation, d(x, i) = d(x', j), holds only for j whose d(x', j)
+    is within a window around d(x, i): ``vals`` (= ``rxp[order]``, sorted)
+    gives them by two binary searches, and only they are tested in full.
+    A window holds a few percent of the samples (TOSCA centaur0, 3,000
+    samples), where the scan over all j > i tested half of them.
+    """
+    a = rx[i]
+    if not np.isfinite(a):  # |inf - b| < eps max + tol never holds (inf < inf, nan)
+        return 0
+    lo, hi = _window(a, eps, tol)
+    start = np.searchsorted(vals, lo, side="left")
+    stop = np.searchsorted(vals, hi, side="right")
     c = 0
-    for j in range(i + 1, n):
-        # (1) first: it reads two short rows and fails for nearly every
-        # pair; D[i, j] (a pass over all of D) only for the few that pass
-        if _passes(rx[i], rxp[j], rx[j], rxp[i], eps, tol) and D[i, j] >= min_width:
+    for t in range(start, stop):
+        j = order[t]
+        # (1) first: D[i, j] (a read far from the two rows) only for the few that pass
+        if j > i and _passes(a, rxp[j], rx[j], rxp[i], eps, tol) and D[i, j] >= min_width:
             if fill:
                 out[k + c, 0] = i
                 out[k + c, 1] = j
             c += 1
+    if fill and c > 1:
+        out[k:k + c, 1].sort()  # in order of j, as the scan over j gave them
     return c
 
 
 @njit(cache=True, parallel=True)
-def _count_rows(D, x, xp, eps, tol, min_width):
+def _count_rows(D, x, xp, eps, tol, min_width, order, vals):
     n = D.shape[0]
     counts = np.zeros(n, np.int64)
     rx = D[x]
     rxp = D[xp]
     dummy = np.empty((0, 2), np.int64)
-    # rows i and n-1-i together: row i has n-1-i candidates, so each step
-    # costs n-1 and the threads' equal shares of steps are equal shares of
-    # work (row by row, the first thread got three quarters of it)
-    for h in prange((n + 1) // 2):
-        counts[h] = _scan_row(D, rx, rxp, h, eps, tol, min_width, dummy, 0, False)
-        if n - 1 - h != h:
-            counts[n - 1 - h] = _scan_row(D, rx, rxp, n - 1 - h, eps, tol, min_width, dummy, 0, False)
+    for i in prange(n):
+        counts[i] = _scan_row(D, rx, rxp, order, vals, i, eps, tol, min_width, dummy, 0, False)
     return counts
 
 
 @njit(cache=True, parallel=True)
-def _fill_rows(D, x, xp, eps, tol, min_width, offsets, out):
+def _fill_rows(D, x, xp, eps, tol, min_width, order, vals, offsets, out):
     n = D.shape[0]
     rx = D[x]
     rxp = D[xp]
-    for h in prange((n + 1) // 2):  # paired rows, as _count_rows
-        _scan_row(D, rx, rxp, h, eps, tol, min_width, out, offsets[h], True)
-        if n - 1 - h != h:
-            _scan_row(D, rx, rxp, n - 1 - h, eps, tol, min_width, out, offsets[n - 1 - h], True)
+    for i in prange(n):
+        _scan_row(D, rx, rxp, order, vals, i, eps, tol, min_width, out, offsets[i], True)
 
 
 def pairs_satisfying(D: np.ndarray, pair, *, eps_d: float, tol: float = 0.0, min_width: float = 0.0) -> np.ndarray:
@@ -86,11 +108,14 @@ def pairs_satisfying(D: np.ndarray, pair, *, eps_d: float, tol: float = 0.0, min
     (k, 2) int64, rows (i, j) with i < j, in lexicographic order.
     """
     x, xp = int(pair[0]), int(pair[1])
-    counts = _count_rows(D, x, xp, float(eps_d), float(tol), float(min_width))
+    args = (float(eps_d), float(tol), float(min_width))
+    order = np.argsort(D[xp], kind="stable")
+    vals = np.ascontiguousarray(D[xp][order])
+    counts = _count_rows(D, x, xp, *args, order, vals)
     offsets = np.zeros(len(counts), np.int64)
     np.cumsum(counts[:-1], out=offsets[1:])
     out = np.empty((int(counts.sum()), 2), np.int64)
-    _fill_rows(D, x, xp, float(eps_d), float(tol), float(min_width), offsets, out)
+    _fill_rows(D, x, xp, *args, order, vals, offsets, out)
     return out
 
 
