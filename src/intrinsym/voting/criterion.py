@@ -41,29 +41,42 @@ def _window(a, eps, tol):
 
 
 @njit(cache=True)
-def _scan_row(D, rx, rxp, order, vals, i, eps, tol, min_width, out, k, fill):
-    """Pairs (i, j > i) passing (1) against the pair with rows ``rx``, ``rxp``: their count, or (``fill``) written from ``out[k]``.
+def _scan_row(D, rx, rxp, order, vals, rxo, i, eps, tol, min_width, out, k, fill):
+    """Pairs (i, j > i) passing (1) against the pair with rows ``rx``, ``rxp``.
+
+    Without ``fill``: how many pass (1), the width not checked (an upper
+    bound of the row's pairs). With ``fill``: those that also have
+    d(i, j) >= ``min_width``, written from ``out[k]``, and their count.
 
     The first equation, d(x, i) = d(x', j), holds only for j whose d(x', j)
     is within a window around d(x, i): ``vals`` (= ``rxp[order]``, sorted)
-    gives them by two binary searches, and only they are tested in full.
-    A window holds a few percent of the samples (TOSCA centaur0, 3,000
-    samples), where the scan over all j > i tested half of them.
+    gives them by two binary searches, and only they are tested in full
+    (``rxo = rx[order]``: the window's values are read in sequence). A
+    window holds a few percent of the samples (TOSCA centaur0, 3,000
+    samples), where the scan over all j > i tested half of them. The test
+    is branch-free: half of a window passes the first equation, a branch
+    on it was a coin toss for the predictor. D[i, j], a read far from the
+    two rows (a cache miss each: 3/4 of the scan's time), is read once, by
+    the filling pass.
     """
     a = rx[i]
     if not np.isfinite(a):  # |inf - b| < eps max + tol never holds (inf < inf, nan)
         return 0
+    ai = rxp[i]
     lo, hi = _window(a, eps, tol)
     start = np.searchsorted(vals, lo, side="left")
     stop = np.searchsorted(vals, hi, side="right")
     c = 0
     for t in range(start, stop):
         j = order[t]
-        # (1) first: D[i, j] (a read far from the two rows) only for the few that pass
-        if j > i and _passes(a, rxp[j], rx[j], rxp[i], eps, tol) and D[i, j] >= min_width:
-            if fill:
-                out[k + c, 0] = i
-                out[k + c, 1] = j
+        b1 = vals[t]
+        b2 = rxo[t]
+        ok = (j > i) & (abs(a - b1) < eps * max(a, b1) + tol) & (abs(b2 - ai) < eps * max(b2, ai) + tol)
+        if not fill:
+            c += ok
+        elif ok and D[i, j] >= min_width:
+            out[k + c, 0] = i
+            out[k + c, 1] = j
             c += 1
     if fill and c > 1:
         out[k:k + c, 1].sort()  # in order of j, as the scan over j gave them
@@ -71,24 +84,32 @@ def _scan_row(D, rx, rxp, order, vals, i, eps, tol, min_width, out, k, fill):
 
 
 @njit(cache=True, parallel=True)
-def _count_rows(D, x, xp, eps, tol, min_width, order, vals):
+def _count_rows(D, x, xp, eps, tol, order, vals, rxo):
     n = D.shape[0]
     counts = np.zeros(n, np.int64)
     rx = D[x]
     rxp = D[xp]
     dummy = np.empty((0, 2), np.int64)
     for i in prange(n):
-        counts[i] = _scan_row(D, rx, rxp, order, vals, i, eps, tol, min_width, dummy, 0, False)
+        counts[i] = _scan_row(D, rx, rxp, order, vals, rxo, i, eps, tol, 0.0, dummy, 0, False)
     return counts
 
 
 @njit(cache=True, parallel=True)
-def _fill_rows(D, x, xp, eps, tol, min_width, order, vals, offsets, out):
+def _fill_rows(D, x, xp, eps, tol, min_width, order, vals, rxo, offsets, out):
+    """Each row's pairs from ``out[offsets[i]]`` (room for the upper bound), then all of them packed in order."""
     n = D.shape[0]
     rx = D[x]
     rxp = D[xp]
+    kept = np.zeros(n, np.int64)
     for i in prange(n):
-        _scan_row(D, rx, rxp, order, vals, i, eps, tol, min_width, out, offsets[i], True)
+        kept[i] = _scan_row(D, rx, rxp, order, vals, rxo, i, eps, tol, min_width, out, offsets[i], True)
+    packed = np.empty((kept.sum(), 2), np.int64)
+    k = 0
+    for i in range(n):
+        packed[k:k + kept[i]] = out[offsets[i]:offsets[i] + kept[i]]
+        k += kept[i]
+    return packed
 
 
 def pairs_satisfying(D: np.ndarray, pair, *, eps_d: float, tol: float = 0.0, min_width: float = 0.0) -> np.ndarray:
@@ -108,15 +129,15 @@ def pairs_satisfying(D: np.ndarray, pair, *, eps_d: float, tol: float = 0.0, min
     (k, 2) int64, rows (i, j) with i < j, in lexicographic order.
     """
     x, xp = int(pair[0]), int(pair[1])
-    args = (float(eps_d), float(tol), float(min_width))
+    eps, tol = float(eps_d), float(tol)
     order = np.argsort(D[xp], kind="stable")
     vals = np.ascontiguousarray(D[xp][order])
-    counts = _count_rows(D, x, xp, *args, order, vals)
+    rxo = np.ascontiguousarray(D[x][order])
+    counts = _count_rows(D, x, xp, eps, tol, order, vals, rxo)
     offsets = np.zeros(len(counts), np.int64)
     np.cumsum(counts[:-1], out=offsets[1:])
-    out = np.empty((int(counts.sum()), 2), np.int64)
-    _fill_rows(D, x, xp, *args, order, vals, offsets, out)
-    return out
+    room = np.empty((int(counts.sum()), 2), np.int64)
+    return _fill_rows(D, x, xp, eps, tol, float(min_width), order, vals, rxo, offsets, room)
 
 
 @njit(cache=True, parallel=True)
