@@ -94,11 +94,16 @@ def _translation_bounds(D, idx, X, O, cand, stride):
             total = 0.0
             count = 0
             for p in range(0, m, stride):
-                best, _ = _nearest_offset(O, cand, p, t0, t1, t2, 1.0)
+                best, fd = _nearest_offset(O, cand, p, t0, t1, t2, 1.0)
+                # the image must land near a sample (within half the
+                # translation): far-off "closest points" are no correspondence.
+                # When the search back finds p, its squared distance is fd bit
+                # for bit (the same offset negated, and rounding is symmetric),
+                # so fd decides before the search back is made
+                if fd > 0.25 * tt:
+                    continue
                 # mutual: p must be the nearest to x_best - t among best and its neighbours
                 back, bd = _nearest_offset(O, cand, best, t0, t1, t2, -1.0)
-                # mutual, and the image lands near a sample (within half the
-                # translation): far-off "closest points" are no correspondence
                 if back != p or bd > 0.25 * tt:
                     continue
                 # how far f (a -> b, p -> f(p)) is from an isometry: |d(a, p) - d(f(a), f(p))|
