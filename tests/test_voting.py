@@ -284,3 +284,24 @@ def test_peel_follows_its_definition(seed, m, density, rho):
     A = np.triu(rng.random((m, m)) < density, 1)
     A = A | A.T
     np.testing.assert_array_equal(_peel(A, rho), _peel_by_definition(A, rho))
+
+
+@given(st.integers(0, 2**31 - 1), st.integers(1, 50), st.floats(0.01, 0.3), st.floats(0.0, 0.2))
+@settings(max_examples=40, deadline=None)
+def test_consistency_matrix_is_criterion_1_between_the_pairs(seed, m, eps, tol):
+    from intrinsym.voting.criterion import _consistency
+
+    rng = np.random.default_rng(seed)
+    D = np.round(_random_D(30, seed % 1000) * 8) / 8  # ties on the tolerance's edges
+    pairs = rng.choice(30, (m, 2))
+    A, degree = _consistency(D, np.ascontiguousarray(pairs, np.int64), eps, tol)
+    want = np.array([[a != b and _pair_passes(D, pairs[a], pairs[b], eps, tol) for b in range(m)]
+                     for a in range(m)])
+    np.testing.assert_array_equal(A, want)
+    np.testing.assert_array_equal(degree, A.sum(axis=1))
+
+
+def _pair_passes(D, p, q, eps, tol):
+    (x, xp), (y, yp) = p, q
+    a1, b1, a2, b2 = D[x, y], D[xp, yp], D[x, yp], D[y, xp]
+    return abs(a1 - b1) < eps * max(a1, b1) + tol and abs(a2 - b2) < eps * max(a2, b2) + tol

@@ -202,11 +202,13 @@ def _consistency(D, pairs, eps, tol):
     # symmetric D) and the upper triangle would do: the mirrored write
     # A[b, a] touched a new cache line per test and the triangle left one
     # thread three quarters of the work. Each row gathers its four distances
-    # first, then tests them without branches.
+    # first, then tests them without branches. Returns A and its row sums
+    # (the peel's degrees, counted here while the row is in cache).
     m = pairs.shape[0]
     first = pairs[:, 0].copy()
     second = pairs[:, 1].copy()
     A = np.empty((m, m), np.bool_)
+    degree = np.empty(m, np.int64)
     for a in prange(m):
         rx = D[first[a]]
         rxp = D[second[a]]
@@ -226,11 +228,32 @@ def _consistency(D, pairs, eps, tol):
             row[b] = (abs(g1[b] - g2[b]) < eps * max(g1[b], g2[b]) + tol) & \
                 (abs(g3[b] - g4[b]) < eps * max(g3[b], g4[b]) + tol)  # _passes, branch-free
         row[a] = False
-    return A
+        c = 0
+        for b in range(m):
+            c += row[b]
+        degree[a] = c
+    return A, degree
 
 
 @njit(cache=True)
-def _peel(A, rho):
+def _degrees(A):
+    m = A.shape[0]
+    degree = np.zeros(m, np.int64)
+    for a in range(m):
+        c = 0
+        for b in range(m):
+            c += A[a, b]
+        degree[a] = c
+    return degree
+
+
+def _peel(A, rho, degree=None):
+    """:func:`_peel_from` the degrees of ``A`` (its row sums, counted here unless given)."""
+    return _peel_from(A, float(rho), (_degrees(A) if degree is None else degree).copy())
+
+
+@njit(cache=True)
+def _peel_from(A, rho, degree):
     """Remove the least consistent pair until every pair agrees with rho of the rest.
 
     The least consistent is the lowest index among the smallest degrees
@@ -245,12 +268,6 @@ def _peel(A, rho):
     if m <= 1:
         return alive
     removed = np.int64(1) << 40  # above any degree minus the m decrements it may still get
-    degree = np.zeros(m, np.int64)
-    for a in range(m):
-        c = 0
-        for b in range(m):
-            c += A[a, b]
-        degree[a] = c
     left = m
     worst = np.argmin(degree)
     while left > 1:
@@ -284,8 +301,8 @@ def consistent_core(D, sigma: np.ndarray, *, eps_d: float, tol: float = 0.0, min
         return keep
     idx = np.arange(len(sigma)) if first is None else np.asarray(first)
     idx = idx[:max_pairs]
-    A = _consistency(D, np.ascontiguousarray(sigma[idx], np.int64), float(eps_d), float(tol))
-    keep[idx[_peel(A, float(min_agreement))]] = True
+    A, degree = _consistency(D, np.ascontiguousarray(sigma[idx], np.int64), float(eps_d), float(tol))
+    keep[idx[_peel(A, min_agreement, degree)]] = True
     return keep
 
 
