@@ -220,3 +220,111 @@ def test_real_shapes(rel, n, tmp_path, capsys):
     assert code == 0, err
     D = np.load(out)["distances"]
     assert D.shape == (n, n) and np.array_equal(D, D.T) and np.isfinite(D).all()
+
+
+def _leftovers(parent, out):
+    # anything in the output's parent but the output folder itself: a temporary folder left behind
+    return sorted(p.name for p in parent.iterdir() if p.name != out.name)
+
+
+def _complete_or_none(out):
+    if not out.exists():
+        return "none"
+    from intrinsym.outputs.result_json import read_result
+
+    names = sorted(p.name for p in out.iterdir())
+    if "result.json" not in names:
+        assert names == [], names  # a folder without its result.json holds nothing
+        return "none"
+    read_result(out)  # loads: both files whole
+    assert names == ["result.json", "result.npz"]
+    return "complete"
+
+
+def test_sigterm_during_detection_leaves_nothing(tmp_path, capsys, monkeypatch):
+    import os
+    import signal
+
+    import intrinsym.detect as det
+
+    real = det.scales_and_symmetries
+
+    def killed_midway(*a, **k):
+        os.kill(os.getpid(), signal.SIGTERM)  # the handler raises at the next bytecode
+        return real(*a, **k)
+
+    monkeypatch.setattr(det, "scales_and_symmetries", killed_midway)
+    out = tmp_path / "out"
+    before = signal.getsignal(signal.SIGTERM)
+    assert main(["demo", "--out", str(out), "-n", "200", "-q", "--no-cache"]) == 143
+    err = capsys.readouterr().err
+    assert err == "intrinsym: terminated (SIGTERM); no output written\n"
+    assert _complete_or_none(out) == "none" and _leftovers(tmp_path, out) == []
+    assert signal.getsignal(signal.SIGTERM) is before  # main's handler was for its own run only
+
+
+def test_interrupt_while_replacing_a_result_leaves_none(tmp_path, capsys, monkeypatch):
+    import intrinsym.outputs.result_json as rj
+
+    out = tmp_path / "out"
+    assert main(["demo", "--out", str(out), "-n", "200", "-q", "--no-cache"]) == 0
+    real = rj._move_into
+
+    def ctrl_c_after_first(tmp, folder, names):
+        real(tmp, folder, names[:1])
+        raise KeyboardInterrupt
+
+    monkeypatch.setattr(rj, "_move_into", ctrl_c_after_first)
+    assert main(["demo", "--out", str(out), "-n", "200", "-q", "--no-cache", "--seed", "2"]) == 130
+    assert capsys.readouterr().err == "intrinsym: interrupted; no output written\n"
+    # the old result.json went first, the new one never came: no result, and no temporary folder
+    assert not (out / "result.json").exists() and _leftovers(tmp_path, out) == []
+
+
+@pytest.mark.parametrize("sig", ["SIGINT", "SIGTERM"])
+def test_killed_run_leaves_a_complete_result_or_none(tmp_path, sig):
+    # real signals to a real process, at several points of its run (measured first)
+    import signal
+    import time
+
+    cmd = [sys.executable, "-m", "intrinsym", "demo", "-n", "400", "-q", "--no-cache", "--out"]
+    t = time.perf_counter()
+    subprocess.run(cmd + [str(tmp_path / "full")], check=True)
+    whole = time.perf_counter() - t
+    seen = set()
+    for k, share in enumerate((0.1, 0.5, 0.8, 0.95, 1.5)):
+        parent = tmp_path / f"run{k}"
+        parent.mkdir()
+        out = parent / "out"
+        proc = subprocess.Popen(cmd + [str(out)], stderr=subprocess.PIPE, text=True)
+        time.sleep(share * whole)
+        proc.send_signal(getattr(signal, sig))
+        err = proc.communicate(timeout=120)[1]
+        state = _complete_or_none(out)
+        assert _leftovers(parent, out) == []
+        if proc.returncode == 0:  # finished before the signal came
+            assert state == "complete" and err == ""
+        elif proc.returncode < 0:
+            # the default way: the signal came while the interpreter started
+            # or shut down, outside intrinsym's code (its first and last few
+            # milliseconds; README), and the output is untouched or complete
+            assert proc.returncode == -getattr(signal, sig)
+        else:
+            assert proc.returncode == (130 if sig == "SIGINT" else 143), err
+            assert len(err.splitlines()) == 1 and "Traceback" not in err
+            assert err.endswith("no output written\n" if state == "none" else "result.json is complete\n")
+        seen.add(proc.returncode)
+    assert seen - {0}, "no run was interrupted"
+
+
+def test_interrupt_after_writing_says_the_result_is_complete(tmp_path, capsys, monkeypatch):
+    import intrinsym.cli as cli
+
+    def ctrl_c(*a, **k):
+        raise KeyboardInterrupt
+
+    monkeypatch.setattr(cli, "summary", ctrl_c)  # printed after the result is in place
+    out = tmp_path / "out"
+    assert main(["demo", "--out", str(out), "-n", "200", "--no-cache"]) == 130
+    assert capsys.readouterr().err.endswith(f"intrinsym: interrupted; {out / 'result.json'} is complete\n")
+    assert _complete_or_none(out) == "complete" and _leftovers(tmp_path, out) == []

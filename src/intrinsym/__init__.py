@@ -14,11 +14,33 @@ the README's status).
 
 from __future__ import annotations
 
+import importlib
+
 from ._version import __version__
-from .distances import DistanceMatrix, intrinsic_distances, make_solver
 from .errors import InputError, IntrinsymError
-from .sampling import Samples, sample_shape
-from .shapes import Mesh, MeshTopology, Region2D, load_mesh, load_region2d, load_shape
+
+# The rest on first use (PEP 562): `intrinsym` on the command line then
+# reaches its own signal handlers in a few milliseconds instead of after
+# 0.6 s of numpy/scipy/numba imports, so an early Ctrl-C or SIGTERM is
+# handled like any other (tests/test_cli.py).
+_LAZY = {
+    "DistanceMatrix": "distances", "intrinsic_distances": "distances", "make_solver": "distances",
+    "Samples": "sampling", "sample_shape": "sampling",
+    "Mesh": "shapes", "MeshTopology": "shapes", "Region2D": "shapes", "load_mesh": "shapes",
+    "load_region2d": "shapes", "load_shape": "shapes",
+}
+
+
+def __getattr__(name: str):
+    if name in _LAZY:
+        value = getattr(importlib.import_module(f".{_LAZY[name]}", __name__), name)
+        globals()[name] = value
+        return value
+    raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
+
+
+def __dir__():
+    return sorted(set(globals()) | set(_LAZY))
 
 __all__ = [
     "DistanceMatrix",

@@ -9,8 +9,10 @@ from __future__ import annotations
 import argparse
 import logging
 import os
+import signal
 import sys
 import tempfile
+import threading
 from pathlib import Path
 
 from . import __version__
@@ -169,6 +171,7 @@ def _run_detection(shape, args, folder: Path) -> int:
     result = detect(shape, n_samples=args.samples, rng=args.seed, distance_method=args.method,
                     workers=args.workers, cache=not args.no_cache, **params)
     write_result(result, folder, shape=shape, figures=args.figures, report=args.report, up=args.up)
+    args.written = folder / "result.json"
     if not args.quiet:
         print(summary(result, folder))
     return 0
@@ -373,6 +376,7 @@ def _cmd_render(args) -> int:
     else:
         shape = shape_of_result(result, largest_blob=args.largest_blob)
     written = render_saved(folder, shape, result, report=args.report, up=args.up)
+    args.written = folder / "figures"
     if not args.quiet:
         print(f"wrote {', '.join(str(p) for p in written)}")
     return 0
@@ -397,6 +401,7 @@ def _cmd_distances(args) -> int:
                                cache=not args.no_cache, cache_dir=args.cache_dir)
     arrays = _distance_arrays(shape, samples, dist, str(args.input), args.seed)
     _write_npz_atomic(out, arrays)
+    args.written = out
     if not args.quiet:
         how = "from cache" if dist.from_cache else f"in {dist.seconds:.1f} s"
         print(f"wrote {out}: {len(samples)} samples of {shape.kind} {args.input}, "
@@ -414,9 +419,27 @@ def _cmd_info(args) -> int:
     return 0
 
 
-def main(argv: list[str] | None = None) -> int:
+class _Terminated(KeyboardInterrupt):
+    """SIGTERM, raised in the main thread as Ctrl-C raises KeyboardInterrupt: the same clean-up runs."""
+
+
+def _on_sigterm(signum, frame):
+    raise _Terminated()
+
+
+def _interrupted(exc: KeyboardInterrupt, args) -> int:
+    """The one line an interrupted run ends with: what it leaves behind (outputs are atomic)."""
+    term = isinstance(exc, _Terminated)
+    written = getattr(args, "written", None)
+    left = f"{written} is complete" if written is not None else "no output written"
+    print(f"intrinsym: {'terminated (SIGTERM)' if term else 'interrupted'}; {left}", file=sys.stderr)
+    return 143 if term else 130
+
+
+def _main(argv, run: dict) -> int:
+    """:func:`main` inside its handlers; ``run["args"]`` gets the parsed arguments (for them)."""
     parser = build_parser()
-    args = parser.parse_args(argv)
+    args = run["args"] = parser.parse_args(argv)
     args.quiet = getattr(args, "quiet", False)
     args.verbose = getattr(args, "verbose", 0) or 0
     _configure_logging(args.verbose, args.quiet)
@@ -426,20 +449,48 @@ def main(argv: list[str] | None = None) -> int:
         return 2
     handler = {"demo": _cmd_demo, "detect": _cmd_detect, "distances": _cmd_distances,
                "info": _cmd_info, "render": _cmd_render}[args.command]
+    return handler(args)
+
+
+def _chained_interrupt(exc: BaseException):
+    """The KeyboardInterrupt in ``exc``'s chain of causes and contexts, if any."""
+    seen = set()
+    while exc is not None and id(exc) not in seen:
+        if isinstance(exc, KeyboardInterrupt):
+            return exc
+        seen.add(id(exc))
+        exc = exc.__cause__ or exc.__context__
+    return None
+
+
+def main(argv: list[str] | None = None) -> int:
+    # SIGTERM (a scheduler's kill, `timeout`) unwinds like Ctrl-C, so the
+    # temporary outputs are removed; from the first line on, as building the
+    # parser already imports numpy and numba. Handlers live in the main thread only.
+    in_main = threading.current_thread() is threading.main_thread()
+    previous = signal.signal(signal.SIGTERM, _on_sigterm) if in_main else None
+    run = {}
     try:
-        return handler(args)
+        return _main(argv, run)
     except InputError as exc:
         print(f"intrinsym: error: {exc}", file=sys.stderr)
         return 2
-    except KeyboardInterrupt:
-        print("intrinsym: interrupted; no output written", file=sys.stderr)
-        return 130
+    except KeyboardInterrupt as exc:
+        return _interrupted(exc, run.get("args"))
     except MemoryError:
         print("intrinsym: error: out of memory; try fewer samples", file=sys.stderr)
         return 1
     except Exception as exc:  # noqa: BLE001 - the last line of defence
-        if args.verbose:
+        # a signal that lands inside a compiled (numba) call comes back as a
+        # SystemError whose context is the KeyboardInterrupt
+        interrupt = _chained_interrupt(exc)
+        if interrupt is not None:
+            return _interrupted(interrupt, run.get("args"))
+        if getattr(run.get("args"), "verbose", 0):
             raise
         print(f"intrinsym: internal error: {type(exc).__name__}: {exc} "
               "(rerun with --verbose for the traceback)", file=sys.stderr)
         return 1
+    finally:
+        if previous is not None:
+            signal.signal(signal.SIGTERM, previous)

@@ -167,11 +167,14 @@ def write_result(result, folder: str | os.PathLike, shape=None, *, figures: bool
     (:func:`intrinsym.render.report.write_report`, the figures embedded
     when rendered).
     Everything is written into a temporary folder beside ``folder`` and
-    moved into place, so ``folder`` holds either a complete result or none.
+    moved into place, so ``folder`` holds either a complete result or none:
+    a new (or empty) ``folder`` is the temporary one renamed, in one step;
+    into an existing one, its old result.json is removed first and the new
+    one moved in last (result.json marks a complete result).
     """
     folder = Path(folder)
     folder.parent.mkdir(parents=True, exist_ok=True)
-    tmp = Path(tempfile.mkdtemp(prefix=f".{folder.name}.", dir=folder.parent))
+    tmp = _fresh_folder(folder)
     try:
         arrays = result_arrays(result)
         names = ["result.npz"]
@@ -186,11 +189,29 @@ def write_result(result, folder: str | os.PathLike, shape=None, *, figures: bool
             names += _write_pictures(shape, result, labels, tmp, figures=figures, report=report, up=up)
         (tmp / "result.json").write_text(json.dumps(result_to_json(result), indent=1))
         np.savez_compressed(tmp / "result.npz", **arrays)
-        folder.mkdir(exist_ok=True)
-        _move_into(tmp, folder, names + ["result.json"])  # json last: its presence marks completion
+        if folder.is_dir() and not any(folder.iterdir()):
+            folder.rmdir()
+        if not folder.exists():
+            os.rename(tmp, folder)
+        else:
+            (folder / "result.json").unlink(missing_ok=True)
+            _move_into(tmp, folder, names + ["result.json"])  # json last: its presence marks completion
     finally:
         shutil.rmtree(tmp, ignore_errors=True)
     return folder
+
+
+def _fresh_folder(folder: Path) -> Path:
+    """A new folder beside ``folder`` (hidden, unique), made with the umask's permissions:
+    renamed into place it becomes ``folder`` (``mkdtemp`` would make it private)."""
+    for _ in range(100):
+        tmp = folder.parent / f".{folder.name}.{os.getpid()}.{os.urandom(4).hex()}.tmp"
+        try:
+            tmp.mkdir()
+            return tmp
+        except FileExistsError:
+            continue
+    raise FileExistsError(f"no free temporary name beside {folder}")
 
 
 def read_result(folder: str | os.PathLike):
