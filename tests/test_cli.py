@@ -102,6 +102,12 @@ def _bad_inputs(tmp):
                                           "self-intersect")
     cases["unparseable polygon"] = (off("bad.json", "{not json"), "JSON|parse")
     cases["too many samples"] = (_off(tmp / "small.off", V, F), "at most 42")
+    head = (b"ply\nformat binary_little_endian 1.0\nelement vertex 100\nproperty float x\nproperty float y\n"
+            b"property float z\nelement face 50\nproperty list uchar int vertex_indices\nend_header\n")
+    (tmp / "trunc.ply").write_bytes(head + np.arange(9, dtype="<f4").tobytes())
+    cases["truncated binary PLY"] = (tmp / "trunc.ply", "does not match its header")
+    cases["OBJ with only points"] = (off("points.obj", "v 0 0 0\nv 1 0 0\nv 0 1 0\nv 0 0 1\n"),
+                                     "4 vertices but no faces")
     return cases
 
 
@@ -121,6 +127,10 @@ def _images(tmp):
     two[15:25, 15:25] = 255
     Image.fromarray(two).save(tmp / "two.png")
     cases["several blobs"] = (tmp / "two.png", "2 separate foreground blobs")
+    pixel = np.zeros((20, 20), np.uint8)
+    pixel[10, 10] = 255
+    Image.fromarray(pixel).save(tmp / "pixel.png")
+    cases["single foreground pixel"] = (tmp / "pixel.png", "holds 1 sample at most.*too small")
     (tmp / "broken.png").write_bytes(b"\x89PNG\r\n\x1a\n garbage")
     cases["unreadable image"] = (tmp / "broken.png", "broken.png")
     return cases
@@ -137,7 +147,8 @@ def bad_cases(tmp_path_factory):
 BAD = ["missing file", "unknown extension", "empty file", "truncated file", "unparseable", "nan coordinates",
        "inf coordinates", "face index out of range", "negative face index", "no faces", "zero-area mesh",
        "zero-area region", "self-intersecting polygon", "unparseable polygon", "too many samples",
-       "no foreground", "all foreground", "several blobs", "unreadable image"]
+       "no foreground", "all foreground", "several blobs", "unreadable image", "truncated binary PLY",
+       "OBJ with only points", "single foreground pixel"]
 
 
 @pytest.mark.parametrize("case", BAD)
@@ -163,7 +174,7 @@ def test_bad_input_is_one_line_status_2_no_output(case, bad_cases, tmp_path, cap
     (["--method", "dijkstra"], "invalid choice"),
     (["--seed", "-3"], "non-negative"),
     (["--workers", "0"], "at least 1"),
-])
+], ids=["one sample", "zero samples", "samples not a number", "unknown method", "negative seed", "zero workers"])
 def test_bad_options(argv, pattern, tmp_path, capsys):
     src = tmp_path / "sq.json"
     src.write_text(json.dumps(SQUARE))
@@ -184,12 +195,64 @@ class _nullctx:
         return False
 
 
-def test_bad_output_paths(tmp_path, capsys):
+@pytest.mark.parametrize("case", ["output folder missing", "output not .npz", "output is a folder",
+                                  "output file exists", "output folder not writable",
+                                  "distance matrix too large for memory"])
+def test_bad_output_paths(case, tmp_path, capsys, monkeypatch):
     src = tmp_path / "sq.json"
     src.write_text(json.dumps(SQUARE))
-    for out, pattern in ((tmp_path / "missing" / "o.npz", "does not exist"), (tmp_path / "o.txt", "must end in .npz")):
-        code, _, err = _run(["distances", str(src), "--out", str(out)], capsys)
-        assert code == 2 and pattern in err
+    out, pattern = {"output folder missing": (tmp_path / "missing" / "o.npz", "does not exist"),
+                    "output not .npz": (tmp_path / "o.txt", "must end in .npz"),
+                    "output is a folder": (tmp_path / "dir.npz", "is a folder"),
+                    "output file exists": (tmp_path / "old.npz", "exists; pass --overwrite"),
+                    "output folder not writable": (tmp_path / "o.npz", "not writable"),
+                    "distance matrix too large for memory": (tmp_path / "o.npz", "the distance matrix with 3000 "
+                                                             "samples needs about 0.6 GB of memory (2 n x n")}[case]
+    extra = []
+    if case == "distance matrix too large for memory":
+        import intrinsym._resources as res
+
+        monkeypatch.setattr(res, "available_bytes", lambda: 0.3e9)
+        extra = ["-n", "3000"]
+    if case == "output is a folder":
+        out.mkdir()
+    if case == "output file exists":
+        out.write_bytes(b"old")
+    if case == "output folder not writable":  # (root may write anywhere: os.access answers as for a user)
+        monkeypatch.setattr("os.access", lambda path, mode: False)
+    code, _, err = _run(["distances", str(src), "--out", str(out), *extra], capsys)
+    assert code == 2 and pattern in err and len(err.strip().splitlines()) == 1, err
+    assert case == "output file exists" or not out.is_file()
+    if case == "output file exists":
+        assert out.read_bytes() == b"old"
+        assert _run(["distances", str(src), "--out", str(out), "--overwrite", "-q"], capsys)[0] == 0
+        assert np.load(out)["distances"].shape == (500, 500)
+
+
+@pytest.mark.parametrize("case", ["result folder holds files", "result folder not writable",
+                                  "too large for memory"])
+def test_bad_result_folders_and_sizes(case, tmp_path, capsys, monkeypatch):
+    out = tmp_path / "res"
+    argv = ["demo", "--out", str(out), "-n", "200", "-q", "--no-cache"]
+    if case == "result folder holds files":
+        out.mkdir()
+        (out / "notes.txt").write_text("mine")
+        pattern = "already holds files; pass --overwrite"
+    elif case == "result folder not writable":
+        monkeypatch.setattr("os.access", lambda path, mode: False)
+        pattern = "not writable"
+    else:
+        import intrinsym._resources as res
+
+        monkeypatch.setattr(res, "available_bytes", lambda: 2e9)
+        argv = ["demo", "--out", str(out), "-n", "20000", "-q"]
+        pattern = "with 20000 samples needs about 10.1 GB of memory (3 n x n matrices), 2.0 GB are available"
+    code, _, err = _run(argv, capsys)
+    assert code == 2 and pattern in err and len(err.strip().splitlines()) == 1, err
+    assert not (out / "result.json").exists()
+    if case == "result folder holds files":
+        assert (out / "notes.txt").read_text() == "mine"
+        assert _run(argv + ["--overwrite"], capsys)[0] == 0 and (out / "result.json").exists()
 
 
 def test_method_on_a_region_is_refused(tmp_path, capsys):
@@ -275,7 +338,7 @@ def test_interrupt_while_replacing_a_result_leaves_none(tmp_path, capsys, monkey
         raise KeyboardInterrupt
 
     monkeypatch.setattr(rj, "_move_into", ctrl_c_after_first)
-    assert main(["demo", "--out", str(out), "-n", "200", "-q", "--no-cache", "--seed", "2"]) == 130
+    assert main(["demo", "--out", str(out), "-n", "200", "-q", "--no-cache", "--seed", "2", "--overwrite"]) == 130
     assert capsys.readouterr().err == "intrinsym: interrupted; no output written\n"
     # the old result.json went first, the new one never came: no result, and no temporary folder
     assert not (out / "result.json").exists() and _leftovers(tmp_path, out) == []

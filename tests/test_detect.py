@@ -70,7 +70,7 @@ def test_detect_cli_writes_both_files_and_a_summary(tmp_path, capsys):
     (["--sigma-b", "0"], "sigma_b must be a positive"),
     (["--tol", "-1"], "tol must be >= 0"),
     (["-n", "1"], "at least 2"),
-])
+], ids=["eps_d zero", "eps_d negative", "p_e zero", "p_t above 1", "sigma_b zero", "tol negative", "one sample"])
 def test_bad_parameters_are_one_line_errors(argv, pattern, tmp_path, capsys):
     code = main(["demo", "--out", str(tmp_path / "o"), *argv])
     err = capsys.readouterr().err
@@ -88,7 +88,11 @@ def test_bad_parameters_are_one_line_errors(argv, pattern, tmp_path, capsys):
                                          ({"ssm_affinity": "cosine"}, "ssm_affinity"),
                                          ({"alpha_sampling": "greedy"}, "alpha_sampling"),
                                          ({"voting_scheme": "three-pair"}, "voting_scheme must be"),
-                                         ({"profile": "hks"}, "profile must be")])
+                                         ({"profile": "hks"}, "profile must be")],
+                         ids=["scale_min_share 1", "map_agreement 0", "symmetry_split_quality 1.5",
+                              "symmetry_split_levels 0", "ssm_max_pairs negative", "sigma_b_local negative",
+                              "pairs_per_sample negative", "unknown ssm_affinity", "unknown alpha_sampling",
+                              "unknown voting_scheme", "unknown profile"])
 def test_bad_api_parameters(scene, kw, pattern):
     with pytest.raises(InputError, match=pattern):
         detect(scene, n_samples=50, rng=0, cache=False, **kw)

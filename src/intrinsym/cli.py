@@ -51,7 +51,12 @@ def _float(text: str) -> float:
         raise argparse.ArgumentTypeError(f"expected a number, got {text!r}") from None
 
 
+def _overwrite_option(p: argparse.ArgumentParser, what: str) -> None:
+    p.add_argument("--overwrite", action="store_true", help=f"replace {what} (otherwise an error)")
+
+
 def _detection_options(p: argparse.ArgumentParser) -> None:
+    _overwrite_option(p, "the result in an output folder that already holds files")
     from .detect import DEFAULTS as D
     from .detect import KIND_DEFAULTS
 
@@ -198,15 +203,17 @@ def summary(result, folder) -> str:
 def _cmd_detect(args) -> int:
     from .shapes import load_shape
 
-    folder = _check_output_folder(args.out)
+    folder = _check_output_folder(args.out, args.overwrite)
     shape = load_shape(args.input, largest_blob=args.largest_blob)
     return _run_detection(shape, args, folder)
 
 
-def _check_output_folder(out: str) -> Path:
+def _check_output_folder(out: str, overwrite: bool) -> Path:
     folder = Path(out)
     if folder.exists() and not folder.is_dir():
         raise InputError(f"--out {out!r} exists and is not a folder")
+    if folder.is_dir() and not overwrite and any(folder.iterdir()):
+        raise InputError(f"output folder {out!r} already holds files; pass --overwrite to replace its result")
     parent = folder.parent if str(folder.parent) else Path(".")
     if not parent.is_dir():
         raise InputError(f"output folder's parent {str(parent)!r} does not exist")
@@ -238,6 +245,7 @@ def build_parser() -> argparse.ArgumentParser:
     d.add_argument("--samples", "-n", type=_positive_int, default=None, metavar="N",
                    help="number of samples (default: 500 for 2D, 3000 for 3D, as in the paper)")
     d.add_argument("--out", "-o", required=True, metavar="FILE.npz", help="output file")
+    _overwrite_option(d, "an existing output file")
     d.add_argument("--seed", type=_positive_int, default=0, help="random seed (default 0)")
     _distance_options(d)
     d.add_argument("--cache-dir", default=None, help="distance cache folder")
@@ -297,7 +305,7 @@ def _configure_logging(verbosity: int, quiet: bool) -> None:
     logger.setLevel(level)
 
 
-def _check_output_path(out: str, suffix: str) -> Path:
+def _check_output_path(out: str, suffix: str, overwrite: bool) -> Path:
     path = Path(out)
     if path.suffix.lower() != suffix:
         raise InputError(f"output file must end in {suffix}, got {out!r}")
@@ -308,6 +316,8 @@ def _check_output_path(out: str, suffix: str) -> Path:
         raise InputError(f"output folder {str(parent)!r} is not writable")
     if path.is_dir():
         raise InputError(f"output {out!r} is a folder, expected a file name")
+    if path.exists() and not overwrite:
+        raise InputError(f"output file {out!r} exists; pass --overwrite to replace it")
     return path
 
 
@@ -354,7 +364,7 @@ def _check_seed(seed: int) -> None:
 def _cmd_demo(args) -> int:
     from .shapes.generate import figures_on_base
 
-    folder = _check_output_folder(args.out)
+    folder = _check_output_folder(args.out, args.overwrite)
     shape = figures_on_base(3)
     code = _run_detection(shape, args, folder)
     if not args.quiet:
@@ -387,7 +397,7 @@ def _cmd_distances(args) -> int:
     from .sampling import sample_shape
     from .shapes import load_shape
 
-    out = _check_output_path(args.out, ".npz")
+    out = _check_output_path(args.out, ".npz", args.overwrite)
     if args.workers is not None and args.workers < 1:
         raise InputError(f"--workers must be at least 1, got {args.workers}")
     _check_seed(args.seed)

@@ -9,6 +9,7 @@ import numpy as np
 from threadpoolctl import threadpool_limits
 
 from ._log import logger, progress
+from ._resources import check_memory
 from ._rng import as_generator
 from .errors import InputError
 from .results import DetectionResult, Scale, Symmetry
@@ -500,6 +501,7 @@ def detect(shape, *, n_samples: int | None = None, rng=None, distance_method: st
     _check_parameters(p)
     gen = as_generator(rng)
     n = n_samples if n_samples is not None else (3000 if shape.kind == "mesh" else 500)
+    check_memory(n, 3, "detection")
     timings = {}
     t0 = time.perf_counter()
     samples = sample_shape(shape, n, rng=gen)

@@ -15,6 +15,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from .._log import logger, progress
+from .._resources import check_memory
 from ..errors import InputError
 from . import cache as _cache
 from .geodesic3d import METHODS as METHODS_3D
@@ -115,9 +116,10 @@ def intrinsic_distances(shape, samples, *, method: str | None = None, workers: i
         if hit is not None and hit.shape == (len(samples), len(samples)):
             logger.info("distances read from cache %s", directory)
             return DistanceMatrix(hit, name, float(hit.max()), 0.0, from_cache=True)
+    n = len(samples)
+    check_memory(n, 2, "the distance matrix")  # the rows and their symmetric average
     t0 = time.perf_counter()
     solver = make_solver(shape, samples, name, workers=workers)
-    n = len(samples)
     rows = np.empty((n, n))
     try:
         with progress(n, f"distances ({name})", unit="row") as bar:

@@ -68,8 +68,11 @@ def _check_count(n, shape) -> int:
     if n < 2:
         raise InputError(f"need at least 2 samples, got {n}")
     cap = int(shape.sample_capacity())
+    what = "vertex" if shape.kind == "mesh" else "foreground pixel"
+    if cap < 2:
+        raise InputError(f"the {shape.kind} holds {cap} sample at most (one per {what}): too small to "
+                         "have a symmetry (2 samples at least)")
     if n > cap:
-        what = "vertex" if shape.kind == "mesh" else "foreground pixel"
         raise InputError(
             f"asked for {n} samples but the {shape.kind} can hold at most {cap} "
             f"(one per {what}); ask for {cap} or fewer"

@@ -1,0 +1,27 @@
+"""docs/bad_inputs.md and the tests of bad input agree: every row has its test, every such test its row."""
+
+import re
+import subprocess
+import sys
+from pathlib import Path
+
+ROOT = Path(__file__).resolve().parents[1]
+# the tests whose parameters are kinds of bad input (each parameter one row of the table)
+BAD_INPUT_TESTS = ("test_bad_input_is_one_line_status_2_no_output", "test_bad_options", "test_bad_output_paths",
+                   "test_bad_result_folders_and_sizes", "test_method_on_a_region_is_refused",
+                   "test_bad_parameters_are_one_line_errors", "test_bad_api_parameters", "test_unknown_parameter")
+
+
+def test_every_bad_input_row_has_its_test_and_back():
+    table = (ROOT / "docs" / "bad_inputs.md").read_text()
+    rows = re.findall(r"^\| (\d+) \| .* \| `(test_\w+\.py::[^`]+)` \|$", table, re.MULTILINE)
+    assert [int(k) for k, _ in rows] == list(range(1, len(rows) + 1)) and len(rows) >= 40
+    listed = {node for _, node in rows}
+    assert len(listed) == len(rows)  # no test twice
+    collected = subprocess.run([sys.executable, "-m", "pytest", "--collect-only", "-q", "-p", "no:cacheprovider",
+                                "tests/test_cli.py", "tests/test_detect.py"], cwd=ROOT, capture_output=True,
+                               text=True, check=True).stdout.splitlines()
+    nodes = {c.removeprefix("tests/") for c in collected if "::" in c}
+    assert listed <= nodes, sorted(listed - nodes)
+    bad = {n for n in nodes if n.split("::")[1].split("[")[0] in BAD_INPUT_TESTS}
+    assert bad <= listed, sorted(bad - listed)
