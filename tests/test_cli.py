@@ -391,3 +391,22 @@ def test_interrupt_after_writing_says_the_result_is_complete(tmp_path, capsys, m
     assert main(["demo", "--out", str(out), "-n", "200", "--no-cache"]) == 130
     assert capsys.readouterr().err.endswith(f"intrinsym: interrupted; {out / 'result.json'} is complete\n")
     assert _complete_or_none(out) == "complete" and _leftovers(tmp_path, out) == []
+
+
+@pytest.mark.parametrize("method", ["fmm", "exact"])
+def test_same_result_with_one_or_two_workers(method, tmp_path, capsys):
+    # identical result.json apart from the timings: the distances' rows split over 1 or 2
+    # workers (threads for fmm, processes for exact), and everything after them
+    V, F = icosphere(2)
+    V = V * [1.0, 0.8, 0.6]  # an ellipsoid: three mirror planes, not a sphere's every rotation
+    src = _off(tmp_path / "ellipsoid.off", V, F)
+    got = []
+    for w in ("1", "2"):
+        out = tmp_path / f"w{w}"
+        code, _, err = _run(["detect", str(src), "--out", str(out), "-n", "150", "--method", method,
+                             "--workers", w, "--seed", "4", "--no-cache", "-q"], capsys)
+        assert code == 0, err
+        d = json.loads((out / "result.json").read_text())
+        d.pop("timings_s")
+        got.append(d)
+    assert got[0] == got[1] and got[0]["scales"]
