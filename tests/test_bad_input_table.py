@@ -9,7 +9,8 @@ ROOT = Path(__file__).resolve().parents[1]
 # the tests whose parameters are kinds of bad input (each parameter one row of the table)
 BAD_INPUT_TESTS = ("test_bad_input_is_one_line_status_2_no_output", "test_bad_options", "test_bad_output_paths",
                    "test_bad_result_folders_and_sizes", "test_method_on_a_region_is_refused",
-                   "test_bad_parameters_are_one_line_errors", "test_bad_api_parameters", "test_unknown_parameter")
+                   "test_bad_parameters_are_one_line_errors", "test_bad_api_parameters", "test_unknown_parameter",
+                   "test_a_crash_of_the_exact_geodesic_code_is_a_one_line_error")
 
 
 def test_every_bad_input_row_has_its_test_and_back():

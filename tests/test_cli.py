@@ -410,3 +410,26 @@ def test_same_result_with_one_or_two_workers(method, tmp_path, capsys):
         d.pop("timings_s")
         got.append(d)
     assert got[0] == got[1] and got[0]["scales"]
+
+
+def _abort(*args):
+    import os
+
+    # a failed C++ assert ends its process with SIGABRT (status 134); _exit ends it
+    # the same sudden way, without the faulthandler dump abort() prints under pytest
+    os._exit(134)
+
+
+@pytest.mark.parametrize("workers", ["1", "2"])
+def test_a_crash_of_the_exact_geodesic_code_is_a_one_line_error(workers, tmp_path, capsys, monkeypatch):
+    import intrinsym.distances.geodesic3d as g
+
+    monkeypatch.setattr(g, "_worker_init", _abort)  # the workers are forked: they run the patched one
+    V, F = icosphere(2)
+    src = _off(tmp_path / "sphere.off", V, F)
+    out = tmp_path / "d.npz"
+    code, _, err = _run(["distances", str(src), "--method", "exact", "-n", "30", "--workers", workers, "--no-cache",
+                         "-q", "--out", str(out)], capsys)
+    assert code == 2 and err == ("intrinsym: error: the exact geodesic code crashed on this mesh (its worker "
+                                 "process died); try --method fmm\n"), err
+    assert not out.exists()

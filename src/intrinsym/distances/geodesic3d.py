@@ -26,6 +26,7 @@ from __future__ import annotations
 
 import os
 from concurrent.futures import ProcessPoolExecutor
+from concurrent.futures.process import BrokenProcessPool
 import multiprocessing as mp
 
 import numpy as np
@@ -192,7 +193,10 @@ class GeodesicSolver:
             numba.set_num_threads(min(self.workers, numba.config.NUMBA_NUM_THREADS))
             return fmm_distance_rows(*self._incidence, self._free, DEFAULT_REACH, sources,
                                      self.sample_vertex)
-        if self.workers == 1:
+        # exact MMP (pygeodesic's C++) is known to assert or crash on some
+        # meshes: it always runs in worker processes, so a crash is an error
+        # message, not a dead run
+        if self.workers == 1 and self.method != "exact":
             if self._local is None:
                 self._local = _make_backend(self.method, self.vertices, self.faces, self.sample_vertex,
                                             self.heat_t_coef)
@@ -205,7 +209,13 @@ class GeodesicSolver:
                 self.workers, mp_context=mp.get_context("fork"), initializer=_worker_init,
                 initargs=(self.method, self.vertices, self.faces, self.sample_vertex, self.heat_t_coef))
         parts = np.array_split(sources, self.workers)
-        return np.vstack(list(self._pool.map(_worker_rows, [p for p in parts if len(p)])))
+        try:
+            return np.vstack(list(self._pool.map(_worker_rows, [p for p in parts if len(p)])))
+        except BrokenProcessPool:
+            broken, self._pool = self._pool, None
+            broken.shutdown(wait=False, cancel_futures=True)
+            raise InputError(f"the {self.method} geodesic code crashed on this mesh (its worker process died); "
+                             "try --method fmm") from None
 
     def close(self) -> None:
         if self._pool is not None:
