@@ -323,7 +323,7 @@ def test_sigterm_during_detection_leaves_nothing(tmp_path, capsys, monkeypatch):
     err = capsys.readouterr().err
     assert err == "intrinsym: terminated (SIGTERM); no output written\n"
     assert _complete_or_none(out) == "none" and _leftovers(tmp_path, out) == []
-    assert signal.getsignal(signal.SIGTERM) is before  # main's handler was for its own run only
+    assert signal.getsignal(signal.SIGTERM) is before  # main's handlers were for its own run only
 
 
 def test_interrupt_while_replacing_a_result_leaves_none(tmp_path, capsys, monkeypatch):
@@ -362,7 +362,12 @@ def test_killed_run_leaves_a_complete_result_or_none(tmp_path, sig):
         proc = subprocess.Popen(cmd + [str(out)], stderr=subprocess.PIPE, text=True)
         time.sleep(share * whole)
         proc.send_signal(getattr(signal, sig))
-        err = proc.communicate(timeout=120)[1]
+        try:
+            err = proc.communicate(timeout=60)[1]
+        except subprocess.TimeoutExpired:
+            proc.kill()
+            proc.communicate()
+            pytest.fail(f"still running 60 s after {sig} at {share} of its run")
         state = _complete_or_none(out)
         assert _leftovers(parent, out) == []
         if proc.returncode == 0:  # finished before the signal came
@@ -433,3 +438,15 @@ def test_a_crash_of_the_exact_geodesic_code_is_a_one_line_error(workers, tmp_pat
     assert code == 2 and err == ("intrinsym: error: the exact geodesic code crashed on this mesh (its worker "
                                  "process died); try --method fmm\n"), err
     assert not out.exists()
+
+
+def test_destructor_errors_after_a_signal_are_not_printed(monkeypatch):
+    import intrinsym.cli as cli
+
+    seen = []
+    hook = cli._quiet_after_signal(seen.append)
+    monkeypatch.setattr(cli, "_SIGNALLED", [])
+    hook("before")  # no signal yet: printed as Python would
+    cli._SIGNALLED.append(2)
+    hook("after")  # an echo of the interrupt (a half-built object's __del__): not printed
+    assert seen == ["before"]

@@ -433,8 +433,27 @@ class _Terminated(KeyboardInterrupt):
     """SIGTERM, raised in the main thread as Ctrl-C raises KeyboardInterrupt: the same clean-up runs."""
 
 
+_SIGNALLED = []
+
+
 def _on_sigterm(signum, frame):
+    _SIGNALLED.append(signum)
     raise _Terminated()
+
+
+def _on_sigint(signum, frame):
+    _SIGNALLED.append(signum)
+    raise KeyboardInterrupt
+
+
+def _quiet_after_signal(default):
+    """An unraisable-exception hook: after a signal, errors in destructors (of an object the
+    interrupt left half built, e.g. llvmlite's during a numba compilation) are its echoes and are
+    not printed, as the run's one line says it all; before one, ``default`` prints them."""
+    def hook(unraisable):
+        if not _SIGNALLED:
+            default(unraisable)
+    return hook
 
 
 def _interrupted(exc: KeyboardInterrupt, args) -> int:
@@ -478,7 +497,11 @@ def main(argv: list[str] | None = None) -> int:
     # temporary outputs are removed; from the first line on, as building the
     # parser already imports numpy and numba. Handlers live in the main thread only.
     in_main = threading.current_thread() is threading.main_thread()
-    previous = signal.signal(signal.SIGTERM, _on_sigterm) if in_main else None
+    previous = {sig: signal.signal(sig, handler) for sig, handler in
+                ((signal.SIGTERM, _on_sigterm), (signal.SIGINT, _on_sigint))} if in_main else {}
+    hook = sys.unraisablehook
+    sys.unraisablehook = _quiet_after_signal(hook)
+    _SIGNALLED.clear()
     run = {}
     try:
         return _main(argv, run)
@@ -502,5 +525,6 @@ def main(argv: list[str] | None = None) -> int:
               "(rerun with --verbose for the traceback)", file=sys.stderr)
         return 1
     finally:
-        if previous is not None:
-            signal.signal(signal.SIGTERM, previous)
+        for sig, handler in previous.items():
+            signal.signal(sig, handler)
+        sys.unraisablehook = hook
