@@ -22,21 +22,54 @@ def set_progress(enabled: bool) -> None:
     _PROGRESS["enabled"] = bool(enabled)
 
 
+#: exceptions of signals not raised yet (see :func:`defer_interrupt`)
+_PENDING: list = []
+
+
+def defer_interrupt(exc: BaseException) -> None:
+    """Have ``exc`` raised at the next progress step instead of where the main thread is now.
+
+    A KeyboardInterrupt raised from a signal handler lands at an arbitrary
+    bytecode, e.g. inside ``concurrent.futures``' own locking, and there it
+    can leave a lock held that a worker thread then waits for at shutdown:
+    a run hung after SIGTERM in 1 of about 70 tries. Progress steps come
+    between units of work, where unwinding is safe.
+    """
+    _PENDING.append(exc)
+
+
+def check_interrupt() -> None:
+    """Raise the first deferred signal's exception, if any (and forget the rest)."""
+    if _PENDING:
+        exc = _PENDING[0]
+        _PENDING.clear()
+        raise exc
+
+
 @contextmanager
 def progress(total: int, desc: str, unit: str = "it") -> Iterator["object"]:
-    """A tqdm bar on stderr, or a no-op object when progress is off."""
+    """A tqdm bar on stderr, or a no-op object when progress is off; each step is a safe point
+    for a deferred interrupt (:func:`defer_interrupt`)."""
+    check_interrupt()
     if not _PROGRESS["enabled"]:
-        yield _NoBar()
+        yield _Steps(None)
+        check_interrupt()
         return
     from tqdm.auto import tqdm
 
     bar = tqdm(total=total, desc=desc, unit=unit, leave=False, dynamic_ncols=True)
     try:
-        yield bar
+        yield _Steps(bar)
     finally:
         bar.close()
+    check_interrupt()
 
 
-class _NoBar:
+class _Steps:
+    def __init__(self, bar) -> None:
+        self._bar = bar
+
     def update(self, n: int = 1) -> None:
-        pass
+        if self._bar is not None:
+            self._bar.update(n)
+        check_interrupt()

@@ -16,7 +16,7 @@ import threading
 from pathlib import Path
 
 from . import __version__
-from ._log import logger, set_progress
+from ._log import _PENDING, check_interrupt, defer_interrupt, logger, set_progress
 from .errors import InputError
 
 
@@ -436,14 +436,15 @@ class _Terminated(KeyboardInterrupt):
 _SIGNALLED = []
 
 
-def _on_sigterm(signum, frame):
+def _on_signal(signum, frame):
+    """Ctrl-C or SIGTERM: stop at the next progress step (:func:`intrinsym._log.defer_interrupt`);
+    a second signal stops at once."""
+    exc = _Terminated() if signum == signal.SIGTERM else KeyboardInterrupt()
+    again = bool(_SIGNALLED)
     _SIGNALLED.append(signum)
-    raise _Terminated()
-
-
-def _on_sigint(signum, frame):
-    _SIGNALLED.append(signum)
-    raise KeyboardInterrupt
+    if again:
+        raise exc
+    defer_interrupt(exc)
 
 
 def _quiet_after_signal(default):
@@ -493,18 +494,21 @@ def _chained_interrupt(exc: BaseException):
 
 
 def main(argv: list[str] | None = None) -> int:
-    # SIGTERM (a scheduler's kill, `timeout`) unwinds like Ctrl-C, so the
-    # temporary outputs are removed; from the first line on, as building the
-    # parser already imports numpy and numba. Handlers live in the main thread only.
+    # Ctrl-C and SIGTERM (a scheduler's kill, `timeout`) stop the run at its
+    # next progress step (a second one at once) and unwind, so the temporary
+    # outputs are removed; from the first line on, as building the parser
+    # already imports numpy and numba. Handlers live in the main thread only.
     in_main = threading.current_thread() is threading.main_thread()
-    previous = {sig: signal.signal(sig, handler) for sig, handler in
-                ((signal.SIGTERM, _on_sigterm), (signal.SIGINT, _on_sigint))} if in_main else {}
+    _SIGNALLED.clear()
+    _PENDING.clear()
+    previous = {sig: signal.signal(sig, _on_signal) for sig in (signal.SIGTERM, signal.SIGINT)} if in_main else {}
     hook = sys.unraisablehook
     sys.unraisablehook = _quiet_after_signal(hook)
-    _SIGNALLED.clear()
     run = {}
     try:
-        return _main(argv, run)
+        code = _main(argv, run)
+        check_interrupt()  # a signal after the last progress step: the run is done, and says so
+        return code
     except InputError as exc:
         print(f"intrinsym: error: {exc}", file=sys.stderr)
         return 2
