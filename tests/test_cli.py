@@ -374,8 +374,8 @@ def test_killed_run_leaves_a_complete_result_or_none(tmp_path, sig):
             assert state == "complete" and err == ""
         elif proc.returncode < 0:
             # the default way: the signal came while the interpreter started
-            # or shut down, outside intrinsym's code (its first and last few
-            # milliseconds; README), and the output is untouched or complete
+            # or shut down, outside intrinsym's code (README), and the output
+            # is untouched or complete
             assert proc.returncode == -getattr(signal, sig)
         else:
             assert proc.returncode == (130 if sig == "SIGINT" else 143), err
