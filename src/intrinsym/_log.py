@@ -38,6 +38,11 @@ def defer_interrupt(exc: BaseException) -> None:
     _PENDING.append(exc)
 
 
+def reset_interrupts() -> None:
+    """Forget deferred signals (a new run starts)."""
+    _PENDING.clear()
+
+
 def check_interrupt() -> None:
     """Raise the first deferred signal's exception, if any (and forget the rest)."""
     if _PENDING:

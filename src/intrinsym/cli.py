@@ -16,7 +16,7 @@ import threading
 from pathlib import Path
 
 from . import __version__
-from ._log import _PENDING, check_interrupt, defer_interrupt, logger, set_progress
+from ._log import check_interrupt, defer_interrupt, logger, reset_interrupts, set_progress
 from .errors import InputError
 
 
@@ -430,7 +430,7 @@ def _cmd_info(args) -> int:
 
 
 class _Terminated(KeyboardInterrupt):
-    """SIGTERM, raised in the main thread as Ctrl-C raises KeyboardInterrupt: the same clean-up runs."""
+    """SIGTERM as a KeyboardInterrupt (raised at a progress step, as Ctrl-C's): the same clean-up runs."""
 
 
 _SIGNALLED = []
@@ -500,7 +500,7 @@ def main(argv: list[str] | None = None) -> int:
     # already imports numpy and numba. Handlers live in the main thread only.
     in_main = threading.current_thread() is threading.main_thread()
     _SIGNALLED.clear()
-    _PENDING.clear()
+    reset_interrupts()
     previous = {sig: signal.signal(sig, _on_signal) for sig in (signal.SIGTERM, signal.SIGINT)} if in_main else {}
     hook = sys.unraisablehook
     sys.unraisablehook = _quiet_after_signal(hook)

@@ -22,7 +22,9 @@ from numba import njit, prange
 
 @njit(cache=True, inline="always")
 def _passes(a1, b1, a2, b2, eps, tol):
-    return (abs(a1 - b1) < eps * max(a1, b1) + tol) and (abs(a2 - b2) < eps * max(a2, b2) + tol)
+    """Both equations of (1), |a1 - b1| and |a2 - b2| within tolerance: branch-free (``&``), as the
+    callers' loops test many of them in a row and a branch per test was a coin toss for the predictor."""
+    return (abs(a1 - b1) < eps * max(a1, b1) + tol) & (abs(a2 - b2) < eps * max(a2, b2) + tol)
 
 
 @njit(cache=True)
@@ -53,9 +55,8 @@ def _scan_row(D, rx, rxp, order, vals, rxo, i, eps, tol, min_width, out, k, fill
     gives them by two binary searches, and only they are tested in full
     (``rxo = rx[order]``: the window's values are read in sequence). A
     window holds a few percent of the samples (TOSCA centaur0, 3,000
-    samples), where the scan over all j > i tested half of them. The test
-    is branch-free: half of a window passes the first equation, a branch
-    on it was a coin toss for the predictor. D[i, j], a read far from the
+    samples), where the scan over all j > i tested half of them (half of a
+    window passes the first equation: the test is branch-free). D[i, j], a read far from the
     two rows (a cache miss each: 3/4 of the scan's time), is read once, by
     the filling pass.
     """
@@ -71,7 +72,7 @@ def _scan_row(D, rx, rxp, order, vals, rxo, i, eps, tol, min_width, out, k, fill
         j = order[t]
         b1 = vals[t]
         b2 = rxo[t]
-        ok = (j > i) & (abs(a - b1) < eps * max(a, b1) + tol) & (abs(b2 - ai) < eps * max(b2, ai) + tol)
+        ok = (j > i) & _passes(a, b1, b2, ai, eps, tol)
         if not fill:
             c += ok
         elif ok and D[i, j] >= min_width:
@@ -202,7 +203,7 @@ def _consistency(D, pairs, eps, tol):
     # symmetric D) and the upper triangle would do: the mirrored write
     # A[b, a] touched a new cache line per test and the triangle left one
     # thread three quarters of the work. Each row gathers its four distances
-    # first, then tests them without branches. Returns A and its row sums
+    # first, then tests them (branch-free). Returns A and its row sums
     # (the peel's degrees, counted here while the row is in cache).
     m = pairs.shape[0]
     first = pairs[:, 0].copy()
@@ -225,8 +226,7 @@ def _consistency(D, pairs, eps, tol):
             g4[b] = rxp[i]
         row = A[a]
         for b in range(m):
-            row[b] = (abs(g1[b] - g2[b]) < eps * max(g1[b], g2[b]) + tol) & \
-                (abs(g3[b] - g4[b]) < eps * max(g3[b], g4[b]) + tol)  # _passes, branch-free
+            row[b] = _passes(g1[b], g2[b], g3[b], g4[b], eps, tol)
         row[a] = False
         c = 0
         for b in range(m):
@@ -235,21 +235,10 @@ def _consistency(D, pairs, eps, tol):
     return A, degree
 
 
-@njit(cache=True)
-def _degrees(A):
-    m = A.shape[0]
-    degree = np.zeros(m, np.int64)
-    for a in range(m):
-        c = 0
-        for b in range(m):
-            c += A[a, b]
-        degree[a] = c
-    return degree
-
-
 def _peel(A, rho, degree=None):
     """:func:`_peel_from` the degrees of ``A`` (its row sums, counted here unless given)."""
-    return _peel_from(A, float(rho), (_degrees(A) if degree is None else degree).copy())
+    degree = A.sum(axis=1, dtype=np.int64) if degree is None else degree.copy()
+    return _peel_from(A, float(rho), degree)
 
 
 @njit(cache=True)
