@@ -255,6 +255,62 @@ def test_bad_result_folders_and_sizes(case, tmp_path, capsys, monkeypatch):
         assert _run(argv + ["--overwrite"], capsys)[0] == 0 and (out / "result.json").exists()
 
 
+def _two_balls(path, gap):
+    V1, F1 = icosphere(2)
+    return _off(path, np.r_[V1, V1 + [2.0 + gap, 0, 0]], np.r_[F1, F1 + len(V1)])
+
+
+def _three_page_book(path):
+    # three triangles sharing the edge 0-1: a non-manifold edge
+    V = np.array([[0, 0, 0], [0, 0, 1], [1, 0, 0.5], [-0.5, 0.8, 0.5], [-0.5, -0.8, 0.5]], float)
+    return _off(path, V, np.array([[0, 1, 2], [0, 1, 3], [0, 1, 4]]))
+
+
+@pytest.mark.parametrize("case", ["separate parts, fusing off", "parts farther apart than the tolerance",
+                                  "non-manifold mesh, repair off", "voxelised volume falls apart",
+                                  "pre-processing flag on a 2D region", "fuse tolerance zero",
+                                  "voxel resolution too small", "max parts zero"])
+def test_bad_mesh_preprocessing(case, tmp_path, capsys):
+    far, near = _two_balls(tmp_path / "far.off", 1.0), _two_balls(tmp_path / "near.off", 0.05)
+    book = _three_page_book(tmp_path / "book.off")
+    sq = tmp_path / "sq.json"
+    sq.write_text(json.dumps(SQUARE))
+    src, flags, pattern = {
+        "separate parts, fusing off": (near, ["--fuse", "off"], "2 separate parts and fusing is off"),
+        "parts farther apart than the tolerance": (far, [], "farther apart than the fusing tolerance"),
+        "non-manifold mesh, repair off": (book, ["--repair", "off"], "1 non-manifold edge(s)"),
+        "voxelised volume falls apart": (far, ["--voxelize", "on"], "falls apart into 2 pieces"),
+        "pre-processing flag on a 2D region": (sq, ["--fuse", "off"], "--fuse apply to meshes"),
+        "fuse tolerance zero": (near, ["--fuse-tolerance", "0"], "fuse_tolerance must be a positive number"),
+        "voxel resolution too small": (near, ["--voxelize", "on", "--voxel-resolution", "4"],
+                                       "voxel_resolution must be at least 8"),
+        "max parts zero": (near, ["--max-parts", "0"], "max_parts must be a positive integer"),
+    }[case]
+    out = tmp_path / "res"
+    code, _, err = _run(["detect", str(src), "-n", "20", "--out", str(out), *flags], capsys)
+    assert code == 2 and pattern in err and len(err.strip().splitlines()) == 1, err
+    assert not out.exists()
+
+
+def test_info_tells_the_pre_processing_a_mesh_would_get(tmp_path, capsys):
+    src = _two_balls(tmp_path / "near.off", 0.05)
+    code, out, _ = _run(["info", str(src)], capsys)
+    prep = json.loads(out)["preparation"]
+    assert code == 0 and prep["parts"] == 2 and prep["bridges"] >= 1 and not prep["voxelize"]
+    code, out, _ = _run(["info", str(src), "--fuse", "off"], capsys)
+    assert code == 0 and "fusing is off" in json.loads(out)["preparation"]["refused"]
+
+
+def test_fused_mesh_result_records_its_preparation(tmp_path, capsys):
+    src = _two_balls(tmp_path / "near.off", 0.05)
+    out = tmp_path / "res"
+    code, _, err = _run(["detect", str(src), "-n", "120", "--out", str(out)], capsys)
+    assert code == 0 and "fused 2 separate parts" in err
+    prep = json.loads((out / "result.json").read_text())["diagnostics"]["preparation"]
+    assert prep["parts"] == 2 and prep["bridges"] >= 1 and prep["largest_gap"] == pytest.approx(0.05, rel=0.05)
+    assert "fused 2 separate parts" in prep["actions"][0]
+
+
 def test_method_on_a_region_is_refused(tmp_path, capsys):
     src = tmp_path / "sq.json"
     src.write_text(json.dumps(SQUARE))

@@ -111,13 +111,14 @@ def test_free_vertices():
     np.testing.assert_array_equal(free, interior)
 
 
-def test_disconnected_mesh_is_an_error():
+def test_far_apart_parts_are_an_error():
+    # two unit spheres 3 apart (gap 3, about 5 mean edges): beyond the fusing tolerance
     V1, F1 = icosphere(1)
     V = np.r_[V1, V1 + [5, 0, 0]]
     F = np.r_[F1, F1 + len(V1)]
     m = Mesh.from_arrays(V, F)
     s = sample_shape(m, 40, rng=0)
-    with pytest.raises(InputError, match="not connected"):
+    with pytest.raises(InputError, match=r"2 separate parts.*nearest gap between them is about 3, 5\.2 mean edges"):
         intrinsic_distances(m, s, cache=False)
 
 

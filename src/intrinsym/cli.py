@@ -136,6 +136,36 @@ def _distance_options(p: argparse.ArgumentParser) -> None:
     p.add_argument("--workers", type=_positive_int, default=None, metavar="W",
                    help="cores to use (default: all)")
     p.add_argument("--no-cache", action="store_true", help="neither read nor write the distance cache")
+    _prepare_flags(p)
+
+
+def _prepare_flags(p: argparse.ArgumentParser) -> None:
+    g = p.add_argument_group("mesh pre-processing (paper Sec. 7; defaults: intrinsym.shapes.prepare.PREPARE_DEFAULTS)")
+    g.add_argument("--repair", choices=("auto", "off"), default=None,
+                   help="non-manifold edges and vertices: auto splits them (distances unchanged), off refuses")
+    g.add_argument("--fuse", choices=("auto", "off"), default=None,
+                   help="separate parts: auto joins parts closer than --fuse-tolerance by bridges, off refuses")
+    g.add_argument("--fuse-tolerance", type=_float, default=None, metavar="T",
+                   help="widest gap a bridge crosses, in mean edge lengths (default 2)")
+    g.add_argument("--voxelize", choices=("auto", "on", "off"), default=None,
+                   help="inner distance in the enclosed volume: auto when the mesh has more than "
+                        "--max-parts parts (default auto)")
+    g.add_argument("--max-parts", type=_positive_int, default=None, metavar="K",
+                   help="more separate parts than this: voxelise (default 50)")
+    g.add_argument("--voxel-resolution", type=_positive_int, default=None, metavar="R",
+                   help="voxels along the longest side when voxelising (default 64)")
+
+
+_PREPARE_FLAGS = ("repair", "fuse", "fuse_tolerance", "voxelize", "max_parts", "voxel_resolution")
+
+
+def _prepare_options(args, shape) -> dict | None:
+    """The pre-processing flags given; None when none was (so 2D inputs accept the defaults)."""
+    given = {k: getattr(args, k) for k in _PREPARE_FLAGS if getattr(args, k, None) is not None}
+    if given and shape.kind != "mesh":
+        flags = ", ".join("--" + k.replace("_", "-") for k in given)
+        raise InputError(f"{flags} apply to meshes; this is a 2D region")
+    return given or None
 
 
 def _largest_blob_option(p: argparse.ArgumentParser) -> None:
@@ -174,7 +204,8 @@ def _run_detection(shape, args, folder: Path) -> int:
     if args.method != "auto" and shape.kind != "mesh":
         raise InputError(f"--method {args.method} applies to meshes; this is a 2D region")
     result = detect(shape, n_samples=args.samples, rng=args.seed, distance_method=args.method,
-                    workers=args.workers, cache=not args.no_cache, **params)
+                    workers=args.workers, cache=not args.no_cache, prepare=_prepare_options(args, shape),
+                    **params)
     write_result(result, folder, shape=shape, figures=args.figures, report=args.report, up=args.up)
     args.written = folder / "result.json"
     if not args.quiet:
@@ -285,8 +316,10 @@ def build_parser() -> argparse.ArgumentParser:
     _up_option(r)
     _largest_blob_option(r)
 
-    i = sub.add_parser("info", parents=[common], help="describe a shape file (size, topology)")
+    i = sub.add_parser("info", parents=[common],
+                       help="describe a shape file (size, topology, the pre-processing a mesh would get)")
     i.add_argument("input", metavar="INPUT")
+    _prepare_flags(i)
     _largest_blob_option(i)
     return parser
 
@@ -407,8 +440,9 @@ def _cmd_distances(args) -> int:
                          "(its inner distance is always exact)")
     n = args.samples if args.samples is not None else (3000 if shape.kind == "mesh" else 500)
     samples = sample_shape(shape, n, rng=args.seed)
+    prepare = _prepare_options(args, shape)
     dist = intrinsic_distances(shape, samples, method=args.method, workers=args.workers,
-                               cache=not args.no_cache, cache_dir=args.cache_dir)
+                               cache=not args.no_cache, cache_dir=args.cache_dir, prepare=prepare)
     arrays = _distance_arrays(shape, samples, dist, str(args.input), args.seed)
     _write_npz_atomic(out, arrays)
     args.written = out
@@ -425,7 +459,17 @@ def _cmd_info(args) -> int:
     from .shapes import load_shape
 
     shape = load_shape(args.input, largest_blob=args.largest_blob)
-    print(json.dumps(shape.describe(), indent=2))
+    doc = shape.describe()
+    given = _prepare_options(args, shape)  # refuses the flags on a 2D region
+    if shape.kind == "mesh":
+        # what detect and distances would do to it before its distances (or why they refuse it)
+        from .shapes.prepare import prepare_mesh
+
+        try:
+            doc["preparation"] = prepare_mesh(shape, **(given or {})).describe()
+        except InputError as e:
+            doc["preparation"] = {"refused": str(e)}
+    print(json.dumps(doc, indent=2))
     return 0
 
 

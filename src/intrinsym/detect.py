@@ -463,7 +463,8 @@ def _symmetries_of_scale(scm, n, voting, members, widths, p, gen) -> Scale:
 
 
 def detect(shape, *, n_samples: int | None = None, rng=None, distance_method: str | None = None,
-           workers: int | None = None, cache: bool = True, **parameters) -> DetectionResult:
+           workers: int | None = None, cache: bool = True, prepare: dict | None = None,
+           **parameters) -> DetectionResult:
     """Multi-scale partial intrinsic symmetries of ``shape`` (Xu et al. 2012, Fig. 3).
 
     Parameters
@@ -472,6 +473,8 @@ def detect(shape, *, n_samples: int | None = None, rng=None, distance_method: st
     n_samples : samples (default 500 in 2D, 3000 in 3D, as in Sec. 7).
     rng : Generator, seed or None; the only source of randomness.
     distance_method : 3D geodesic method (default ``fmm``).
+    prepare : meshes: pre-processing options (repair, fuse, voxelize, ...;
+        :data:`~intrinsym.shapes.prepare.PREPARE_DEFAULTS`), checked before sampling.
     parameters : any of :data:`DEFAULTS` (eps_d, p_e, p_t, min_width [h],
         tol [h], n_bins (l), sigma_b, ssm_affinity, scm_sigma, scm_coverage,
         scm_knn, translation_bound, void_fraction, k_max_scales, ...).
@@ -504,8 +507,14 @@ def detect(shape, *, n_samples: int | None = None, rng=None, distance_method: st
     check_memory(n, 3, "detection")
     timings = {}
     t0 = time.perf_counter()
+    if shape.kind == "mesh":
+        # refuse a mesh the pre-processing cannot use before sampling it
+        from .shapes.prepare import prepare_mesh
+
+        prepare = prepare_mesh(shape, **(prepare or {}))
     samples = sample_shape(shape, n, rng=gen)
-    dist = intrinsic_distances(shape, samples, method=distance_method, workers=workers, cache=cache)
+    dist = intrinsic_distances(shape, samples, method=distance_method, workers=workers, cache=cache,
+                               prepare=prepare)
     timings["distances"] = time.perf_counter() - t0
     # One BLAS thread from here on: the stages' own loops are numba's, on every
     # core, and their BLAS calls are small (ARPACK's, the rotations'), where
@@ -544,4 +553,5 @@ def _detect_on_distances(shape, n, samples, dist, p, gen, timings, t0):
                            voting=voting, profiles=profiles, scale_labels=scale_labels, scales=scales,
                            timings=timings, parameters={"n_samples": n, "distance_method": dist.method, **p},
                            diagnostics={"voting_rounds": voting.rounds, "sets_kept": voting.kept,
-                                        "symmetric_pairs": len(voting.pairs)})
+                                        "symmetric_pairs": len(voting.pairs),
+                                        **({"preparation": dist.preparation} if dist.preparation else {})})

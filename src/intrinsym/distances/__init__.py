@@ -40,6 +40,8 @@ class DistanceMatrix:
     diameter : ``L_X = max matrix``, the geodesic diameter of the sample set.
     seconds : wall time spent computing (0 if it came from the cache).
     from_cache : whether the matrix was read from the on-disk cache.
+    preparation : meshes: what pre-processing did
+        (:meth:`~intrinsym.shapes.prepare.Preparation.describe`), else None.
     """
 
     matrix: np.ndarray
@@ -47,6 +49,7 @@ class DistanceMatrix:
     diameter: float
     seconds: float
     from_cache: bool = False
+    preparation: dict | None = None
 
     def __post_init__(self) -> None:
         self.matrix.setflags(write=False)
@@ -66,8 +69,8 @@ def make_solver(shape, samples, method: str | None = None, *, workers: int | Non
     raise InputError(f"no distance for shapes of kind {shape.kind!r}")
 
 
-def _finish(rows: np.ndarray, how: str) -> np.ndarray:
-    """Symmetrise, repair and check a full row matrix."""
+def _symmetric(rows: np.ndarray, how: str) -> np.ndarray:
+    """Symmetrise and repair a full row matrix (inf between parts stays)."""
     D = np.array(rows, dtype=np.float64)
     if how == "mean":
         D = 0.5 * (D + D.T)
@@ -80,6 +83,10 @@ def _finish(rows: np.ndarray, how: str) -> np.ndarray:
         # direction reaches it (NOTES.md), hence the entrywise minimum
         D = np.minimum(D, D.T)
     np.fill_diagonal(D, 0.0)
+    return D
+
+
+def _check_connected(D: np.ndarray) -> np.ndarray:
     if not np.isfinite(D).all():
         i, j = np.argwhere(~np.isfinite(D))[0]
         raise InputError(
@@ -89,8 +96,44 @@ def _finish(rows: np.ndarray, how: str) -> np.ndarray:
     return D
 
 
+def _with_bridge_ends(samples, bridges):
+    """The samples followed by the distinct ends of the bridges, and each bridge's two end nodes.
+
+    Ends are extra sources (one distance row each), so an end shared by
+    several bridges (the original of a vertex split into several copies) is
+    one node.
+    """
+    from ..sampling import Samples
+
+    face = bridges.face.ravel()
+    bary = bridges.barycentric.reshape(-1, 3)
+    key = np.concatenate([face[:, None].astype(np.float64), bary], axis=1)
+    uniq, first, inverse = np.unique(key, axis=0, return_index=True, return_inverse=True)
+    ends = np.asarray(inverse, np.int64).reshape(-1, 2)
+    nodes = Samples(positions=np.vstack([samples.positions, bridges.positions.reshape(-1, 3)[first]]),
+                    spacing=samples.spacing,
+                    face=np.concatenate([samples.face, face[first]]),
+                    barycentric=np.vstack([samples.barycentric, bary[first]]))
+    return nodes, ends
+
+
+def _compute(solver, n_rows: int, name: str) -> np.ndarray:
+    rows = np.empty((n_rows, n_rows))
+    try:
+        with progress(n_rows, f"distances ({name})", unit="row") as bar:
+            for start in range(0, n_rows, ROW_CHUNK):
+                idx = np.arange(start, min(n_rows, start + ROW_CHUNK))
+                rows[idx] = solver.rows(idx)
+                bar.update(len(idx))
+    finally:
+        close = getattr(solver, "close", None)
+        if close is not None:
+            close()
+    return rows
+
+
 def intrinsic_distances(shape, samples, *, method: str | None = None, workers: int | None = None,
-                        cache: bool = True, cache_dir=None) -> DistanceMatrix:
+                        cache: bool = True, cache_dir=None, prepare=None) -> DistanceMatrix:
     """All-pairs intrinsic distances between ``samples`` of ``shape``.
 
     Parameters
@@ -101,38 +144,55 @@ def intrinsic_distances(shape, samples, *, method: str | None = None, workers: i
     workers : cores to use (default: all).
     cache : read and write the on-disk cache (see :mod:`.cache`).
     cache_dir : cache folder (default :func:`~.cache.default_cache_dir`).
+    prepare : meshes: pre-processing options (:data:`~intrinsym.shapes.prepare.PREPARE_DEFAULTS`:
+        repair of non-manifold vertices, fusing of close parts, voxelising),
+        or a :class:`~intrinsym.shapes.prepare.Preparation` of ``shape`` already made.
     """
+    prep = None
     if shape.kind == "mesh":
+        from ..shapes.prepare import Preparation, prepare_mesh
+
         name = DEFAULT_METHOD_3D if method in (None, "auto") else method
         if name not in METHODS_3D:
             raise InputError(f"unknown 3D distance method {name!r}; expected one of {', '.join(METHODS_3D)}")
-        how = SYMMETRISE[name]
+        prep = prepare if isinstance(prepare, Preparation) else prepare_mesh(shape, **(prepare or {}))
+        if prep.voxelize:
+            name = "volume"
+        how = SYMMETRISE.get(name, "min")
     else:
+        if prepare:
+            raise InputError("pre-processing options apply to meshes; 2D regions are always one region")
         name, how = "inner", "min"
+    described = prep.describe() if prep is not None else None
     directory = cache_dir if cache_dir is not None else _cache.default_cache_dir()
-    key = _cache.cache_key(shape.content_hash(), samples.content_hash(), {"method": name})
+    key = _cache.cache_key(shape.content_hash(), samples.content_hash(),
+                           {"method": name, **(prep.key() if prep is not None else {})})
     if cache:
         hit = _cache.load(directory, key)
         if hit is not None and hit.shape == (len(samples), len(samples)):
             logger.info("distances read from cache %s", directory)
-            return DistanceMatrix(hit, name, float(hit.max()), 0.0, from_cache=True)
+            return DistanceMatrix(hit, name, float(hit.max()), 0.0, from_cache=True, preparation=described)
     n = len(samples)
-    check_memory(n, 2, "the distance matrix")  # the rows and their symmetric average
     t0 = time.perf_counter()
-    solver = make_solver(shape, samples, name, workers=workers)
-    rows = np.empty((n, n))
-    try:
-        with progress(n, f"distances ({name})", unit="row") as bar:
-            for start in range(0, n, ROW_CHUNK):
-                idx = np.arange(start, min(n, start + ROW_CHUNK))
-                rows[idx] = solver.rows(idx)
-                bar.update(len(idx))
-    finally:
-        close = getattr(solver, "close", None)
-        if close is not None:
-            close()
-    D = _finish(rows, how)
+    if prep is not None and prep.voxelize:
+        from .volume import VolumeSolver
+
+        check_memory(n, 2, "the distance matrix")
+        D = _symmetric(_compute(VolumeSolver(prep.volume, samples), n, name), "min")
+    elif prep is not None and len(prep.bridges):
+        from .bridged import bridged_distances
+
+        nodes, ends = _with_bridge_ends(samples, prep.bridges)
+        check_memory(len(nodes), 2, "the distance matrix")  # samples and bridge ends
+        logger.info("%d bridges: %d extra distance sources", len(prep.bridges), len(nodes) - n)
+        solver = GeodesicSolver(prep.mesh, nodes, name, workers=workers)
+        D_all = _symmetric(_compute(solver, len(nodes), name), how)
+        D = bridged_distances(D_all, n, ends, prep.bridges.length)
+    else:
+        check_memory(n, 2, "the distance matrix")  # the rows and their symmetric average
+        D = _symmetric(_compute(make_solver(shape, samples, name, workers=workers), n, name), how)
+    D = _check_connected(D)
     seconds = time.perf_counter() - t0
     if cache:
         _cache.store(directory, key, D)
-    return DistanceMatrix(D, name, float(D.max()), seconds)
+    return DistanceMatrix(D, name, float(D.max()), seconds, preparation=described)
