@@ -36,6 +36,7 @@ SECTIONS = [
     ("kids", "Against ground truth: the KIDS dense symmetry map"),
     ("composites", "Composite scenes from real shapes"),
     ("noise", "Vertex noise"),
+    ("preprocessing", "Pre-processing of meshes: repair, fusing, voxelising"),
     ("ablations", "Ablations"),
 ]
 NAMES = [name for name, _ in SECTIONS]

@@ -22,6 +22,15 @@ def _write_off(path: Path, vertices, faces) -> None:
         np.savetxt(fh, np.c_[np.full(len(faces), 3), faces], fmt="%d")
 
 
+def _write_ply(path: Path, vertices, faces) -> None:
+    path.parent.mkdir(parents=True, exist_ok=True)
+    with open(path, "w") as fh:
+        fh.write(f"ply\nformat ascii 1.0\nelement vertex {len(vertices)}\nproperty float x\nproperty float y\n"
+                 f"property float z\nelement face {len(faces)}\nproperty list uchar int vertex_indices\nend_header\n")
+        np.savetxt(fh, vertices, fmt="%.6f")
+        np.savetxt(fh, np.c_[np.full(len(faces), 3), faces], fmt="%d")
+
+
 def _mirror_map(vertices: np.ndarray, x0: float) -> np.ndarray:
     """Each vertex's nearest vertex after reflection in the plane x = x0."""
     from scipy.spatial import cKDTree
@@ -74,6 +83,9 @@ def write_standin_data(root) -> Path:
     _write_off(root / "3d/kids/0001.null.0.off", V, F)
     (gt / "kids").mkdir(parents=True, exist_ok=True)
     np.savetxt(gt / "kids/kids_sym_0based.txt", mirror, fmt="%d")
+    # "pyvista's ant": two copies of the mesh side by side, 0.3 apart (under one mean edge): two parts
+    width = float(np.ptp(V[:, 0]))
+    _write_ply(root / "3d/pip/pyvista_ant.ply", np.r_[V, V + [width + 0.3, 0.0, 0.0]], np.r_[F, F + len(V)])
     (root / "2d/mpeg7").mkdir(parents=True, exist_ok=True)
     Image.fromarray((_silhouette() * 255).astype(np.uint8)).save(root / "2d/mpeg7/beetle-2.gif")
     return root

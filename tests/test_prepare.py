@@ -340,3 +340,48 @@ def test_a_volume_that_falls_apart_is_refused():
 def test_bad_prepare_options(options, pattern):
     with pytest.raises(InputError, match=pattern):
         check_prepare_options(options)
+
+
+# ---------------------------------------------------------------- random non-manifold meshes
+
+
+@settings(max_examples=20, deadline=None)
+@given(st.integers(0, 10_000), st.integers(2, 4), st.integers(1, 4))
+def test_split_of_random_glued_sheets(seed, sheets, glue):
+    # flat sheets stacked apart, then some of their vertices identified (pinches) and, when two
+    # glued vertices are adjacent on both sheets, edges shared by more than two faces
+    rng = np.random.default_rng(seed)
+    V0, F0 = grid_mesh(4, 4)
+    V = np.vstack([V0 + [0.0, 0.0, 0.5 * s] for s in range(sheets)])
+    F = np.vstack([F0 + s * len(V0) for s in range(sheets)])
+    target = np.arange(len(V))
+    for _ in range(glue):
+        a, b = rng.choice(sheets, 2, replace=False)
+        v = rng.integers(len(V0), size=rng.integers(1, 4))
+        target[b * len(V0) + v] = a * len(V0) + v  # vertex v of sheet b becomes vertex v of sheet a
+    m = Mesh.from_arrays(V, target[F])
+    work, origin = split_nonmanifold(m)
+    t = work.topology()
+    assert t.is_manifold
+    np.testing.assert_array_equal(np.asarray(work.vertices)[work.faces], np.asarray(m.vertices)[m.faces])
+    np.testing.assert_array_equal(origin[work.faces], m.faces)
+    # a manifold mesh is a fixed point
+    again, origin2 = split_nonmanifold(work)
+    assert again is work and np.array_equal(origin2, np.arange(work.n_vertices))
+    n_split = work.n_vertices - m.n_vertices
+    assert (n_split > 0) == (not m.topology().is_manifold)
+    # sheets 0.5 apart are within the fusing tolerance (2 edges of 1/3): always one piece; the
+    # split's bridges come first and join each copy to its original at (almost) no length
+    p = prepare_mesh(m)
+    assert p.n_split == n_split and len(p.bridges) >= n_split
+    assert (p.bridges.length[:n_split] < 1e-5).all()
+    D = intrinsic_distances(m, sample_shape(m, 12, rng=seed), cache=False, prepare=p).matrix
+    assert np.isfinite(D).all()
+
+
+def test_a_degenerate_face_is_not_split_at_its_repeated_corner():
+    # a pinched bowtie plus a face (a, a, b) that repeats a vertex: only the pinch is split
+    V, F = bowtie()
+    F = np.r_[F, [[5, 5, 6]]]
+    work, origin = split_nonmanifold(Mesh.from_arrays(V, F))
+    assert work.n_vertices == len(V) + 1 and origin[-1] == 0

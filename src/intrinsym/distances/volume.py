@@ -12,9 +12,11 @@ and use[s] inner distance in the constructed volume". How is not said; here:
 - between samples x and y it is ``max(|x - y|, path(x, y))``: never shorter
   than the straight line, and still a metric (the larger of two metrics).
 
-Grid paths are longer than the straight segments they follow, by up to a
-few percent for directions between the grid's 26 (measured in the tests on
-a solid box, where the inner distance is the Euclidean one).
+Grid paths are longer than the straight segments they follow where these
+run between the grid's 26 directions: in a solid box (convex, so the inner
+distance is the Euclidean one) by 8% on average, at 32, 64 and 96 voxels
+alike (docs/decisions.md); the tests bound it by 9% plus two voxel
+diagonals.
 """
 
 from __future__ import annotations

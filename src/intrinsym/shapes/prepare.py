@@ -188,19 +188,22 @@ def split_nonmanifold(mesh: Mesh) -> tuple[Mesh, np.ndarray]:
     side_face = np.repeat(np.arange(nf), 3)
     corner_lo = np.where(a < b, np.arange(3 * nf), 3 * side_face + (np.arange(3 * nf) % 3 + 1) % 3)
     corner_hi = np.where(a < b, 3 * side_face + (np.arange(3 * nf) % 3 + 1) % 3, np.arange(3 * nf))
-    ok = lo != hi
-    key = (lo * nv + hi)[ok]
-    idx = np.flatnonzero(ok)[np.argsort(key, kind="stable")]
-    skey = (lo * nv + hi)[idx]
+    ok = np.flatnonzero(lo != hi)
+    key = lo[ok] * nv + hi[ok]
+    order = np.lexsort((side_face[ok], key))
+    idx, skey = ok[order], key[order]
+    # one side per (edge, face), as Mesh.topology counts: a degenerate face uses its edge twice
+    once = np.r_[True, (skey[1:] != skey[:-1]) | (side_face[idx][1:] != side_face[idx][:-1])]
+    idx, skey = idx[once], skey[once]
     start = np.flatnonzero(np.r_[True, skey[1:] != skey[:-1]])
     count = np.diff(np.r_[start, len(skey)])
     pair = start[count == 2]
     s0, s1 = idx[pair], idx[pair + 1]
-    # a side whose two faces are the same face (a degenerate fold) joins nothing
-    keep = side_face[s0] != side_face[s1]
-    s0, s1 = s0[keep], s1[keep]
-    ra = np.r_[corner_lo[s0], corner_hi[s0]]
-    rb = np.r_[corner_lo[s1], corner_hi[s1]]
+    # a degenerate face's repeated corners are one corner of its vertex
+    f3 = np.arange(nf) * 3
+    same = [(F[:, i] == F[:, j], i, j) for i, j in ((0, 1), (1, 2), (0, 2))]
+    ra = np.r_[corner_lo[s0], corner_hi[s0], *(f3[m] + i for m, i, _ in same)]
+    rb = np.r_[corner_lo[s1], corner_hi[s1], *(f3[m] + j for m, _, j in same)]
     g = coo_matrix((np.ones(len(ra), np.int8), (ra, rb)), shape=(3 * nf, 3 * nf))
     _, fan = connected_components(g, directed=False)
     corner_vertex = F.ravel()
@@ -232,9 +235,8 @@ def _corner_point(mesh: Mesh, vertices: np.ndarray) -> tuple[np.ndarray, np.ndar
     """A point strictly inside a face at each vertex (its first face, barycentric (1 - 2e, e, e))."""
     F = np.asarray(mesh.faces)
     first = np.full(mesh.n_vertices, -1, np.int64)
-    corners = F.ravel()
-    where = np.arange(len(corners))[::-1]
-    first[corners[where]] = where  # the last write is the first corner
+    used, where = np.unique(F.ravel(), return_index=True)  # each vertex's first corner
+    first[used] = where
     c = first[vertices]
     face, k = c // 3, c % 3
     e = BARYCENTRIC_MIN
