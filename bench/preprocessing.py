@@ -5,8 +5,9 @@ ant (15 parts) and airplane (7 parts, non-manifold), pymeshfix's Stanford
 bunny (132 non-manifold edges) and SCAPE (one pinched vertex). For each:
 what the pre-processing did and in how long, the distance matrix's time
 with the bridge ends as extra sources, and a detection with the defaults.
-SCAPE's fast marching also runs on the mesh as it is, so its matrix is
-compared with the repaired one. Then the ant voxelised.
+On the one-part meshes (bunny, SCAPE) fast marching also runs on the mesh
+as it is, so its matrix is compared with the repaired one. Then the ant
+voxelised.
 """
 
 from __future__ import annotations
@@ -35,6 +36,7 @@ def _row(ctx, rel: str, n: int, **prepare) -> dict:
     from intrinsym.shapes.prepare import prepare_mesh
 
     mesh = load_shape(ctx.path(rel))
+    n = min(n, mesh.sample_capacity())  # the ant has 486 vertices
     prep, t_prep = _timed(lambda: prepare_mesh(mesh, **prepare))
     samples = sample_shape(mesh, n, rng=ctx.seed)
     dist, t_dist = _timed(lambda: intrinsic_distances(mesh, samples, cache=False, prepare=prep))
@@ -81,17 +83,18 @@ def render(res: dict, ctx, figures) -> str:
             did.append(f"{r['parts']} parts fused, widest gap {r['largest_gap'] / r['mean_edge']:.2f} mean edges")
         raw = (f"{r['raw_s']:.1f} s; {r['raw_changed']:,} entries differ, at most {r['raw_max_diff']:.1e} L_X"
                if "raw_s" in r else "refused before (not one part)" if r["parts"] > 1 and not r["voxelize"] else "-")
-        body.append([r["mesh"].split("/")[-1], f"{r['vertices']:,}", "; ".join(did) or "nothing",
+        body.append([r["mesh"].split("/")[-1], f"{r['vertices']:,}", f"{r['n']:,}", "; ".join(did) or "nothing",
                      r["bridges"], f"{r['prepare_s']:.2f}", f"{r['method']} {r['distances_s']:.1f}", raw,
                      f"{r['scales']} scales, {r['symmetries']} symmetries, {r['detect_s']:.1f} s"])
-    n = rows[0]["n"]
     return "\n".join([
-        f"Each mesh with its defaults (`--repair auto --fuse auto --voxelize auto`; the last row `--voxelize on`), "
-        f"{n:,} samples, seed 0. Times in seconds; the distances include the bridge ends as extra sources.", "",
-        table(["mesh", "vertices", "pre-processing", "bridges", "prepare (s)", "distances (s)",
+        "Each mesh with its defaults (`--repair auto --fuse auto --voxelize auto`; the last row `--voxelize on`), "
+        f"{ctx.pick(1000, 200):,} samples (or one per vertex), seed 0. Times in seconds; the distances include "
+        "the bridge ends as extra sources.", "",
+        table(["mesh", "vertices", "samples", "pre-processing", "bridges", "prepare (s)", "distances (s)",
                "fast marching on the mesh as it is", "detection (defaults)"], body), "",
         "- Before the pre-processing the ant and the airplane were refused (\"not connected\"), the bunny "
         "crashed the exact code (its worker process died) and SCAPE ran as it is. "
-        "The repair's length-0 bridges keep the distances (the SCAPE column); the contact bridges and the "
-        "volume change them by design (docs/decisions.md).",
+        "The repair's length-0 bridges keep a path through a pinched vertex (SCAPE); one across a "
+        "non-manifold edge crosses at an end of the edge instead (the bunny), which is what the column "
+        "measures; the contact bridges and the volume change distances by design (docs/decisions.md).",
         "- The detections are not scored: none of these meshes has symmetry ground truth here."])

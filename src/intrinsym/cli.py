@@ -142,7 +142,7 @@ def _distance_options(p: argparse.ArgumentParser) -> None:
 def _prepare_flags(p: argparse.ArgumentParser) -> None:
     g = p.add_argument_group("mesh pre-processing (paper Sec. 7; defaults: intrinsym.shapes.prepare.PREPARE_DEFAULTS)")
     g.add_argument("--repair", choices=("auto", "off"), default=None,
-                   help="non-manifold edges and vertices: auto splits them (distances unchanged), off refuses")
+                   help="non-manifold edges and vertices: auto splits them (rejoined at length 0), off refuses")
     g.add_argument("--fuse", choices=("auto", "off"), default=None,
                    help="separate parts: auto joins parts closer than --fuse-tolerance by bridges, off refuses")
     g.add_argument("--fuse-tolerance", type=_float, default=None, metavar="T",

@@ -12,9 +12,11 @@ distance in the constructed volume". It does not say how it fused. Here
    several fans) are split, one copy per fan, the fans being joined only
    across edges with exactly two faces. Faces keep their number and order,
    so points given by (face, barycentric) are the same points after it.
-   Each copy is then joined to the first by a bridge of length 0, so the
-   split changes no distance: it only lets every geodesic code run (the
-   exact one crashes on non-manifold edges). ``repair="off"`` refuses such
+   Each copy is then joined to the first by a bridge of length 0, so a
+   path through a pinched vertex keeps its length and one that crossed a
+   non-manifold edge between two of its sheets now crosses at one of the
+   edge's ends (at most one edge longer). It lets every geodesic code run
+   (the exact one crashes on non-manifold edges). ``repair="off"`` refuses such
    a mesh with the counts.
 2. **Fusing** (``fuse="auto"``): parts (connected components) whose
    surfaces come within ``fuse_tolerance`` of each other are joined by
