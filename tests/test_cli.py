@@ -454,13 +454,17 @@ def test_interrupt_after_writing_says_the_result_is_complete(tmp_path, capsys, m
     assert _complete_or_none(out) == "complete" and _leftovers(tmp_path, out) == []
 
 
-@pytest.mark.parametrize("method", ["fmm", "exact"])
-def test_same_result_with_one_or_two_workers(method, tmp_path, capsys):
+@pytest.mark.parametrize("method, shape", [("fmm", "ellipsoid"), ("exact", "ellipsoid"), ("fmm", "two fused parts")])
+def test_same_result_with_one_or_two_workers(method, shape, tmp_path, capsys):
     # identical result.json apart from the timings: the distances' rows split over 1 or 2
-    # workers (threads for fmm, processes for exact), and everything after them
+    # workers (threads for fmm, processes for exact), and everything after them; also with the
+    # bridge ends of a fused mesh among the rows
     V, F = icosphere(2)
     V = V * [1.0, 0.8, 0.6]  # an ellipsoid: three mirror planes, not a sphere's every rotation
-    src = _off(tmp_path / "ellipsoid.off", V, F)
+    if shape == "ellipsoid":
+        src = _off(tmp_path / "ellipsoid.off", V, F)
+    else:
+        src = _two_balls(tmp_path / "two.off", 0.05)
     got = []
     for w in ("1", "2"):
         out = tmp_path / f"w{w}"
@@ -471,6 +475,7 @@ def test_same_result_with_one_or_two_workers(method, tmp_path, capsys):
         d.pop("timings_s")
         got.append(d)
     assert got[0] == got[1] and got[0]["scales"]
+    assert (got[0]["diagnostics"]["preparation"]["bridges"] > 0) == (shape != "ellipsoid")
 
 
 def _abort(*args):
