@@ -385,3 +385,40 @@ def test_a_degenerate_face_is_not_split_at_its_repeated_corner():
     F = np.r_[F, [[5, 5, 6]]]
     work, origin = split_nonmanifold(Mesh.from_arrays(V, F))
     assert work.n_vertices == len(V) + 1 and origin[-1] == 0
+
+
+def test_a_preparation_of_another_mesh_is_refused():
+    a, b = Mesh.from_arrays(*icosphere(1)), Mesh.from_arrays(*bowtie())
+    with pytest.raises(InputError, match="made of another mesh"):
+        intrinsic_distances(b, sample_shape(b, 10, rng=0), cache=False, prepare=prepare_mesh(a))
+
+
+def test_an_explicit_method_on_a_voxelised_mesh_is_said_to_be_replaced(caplog):
+    m = _box()
+    with caplog.at_level(logging.WARNING, logger="intrinsym"):
+        D = intrinsic_distances(m, sample_shape(m, 20, rng=0), method="exact", cache=False,
+                                prepare=dict(voxelize="on", voxel_resolution=16))
+    assert D.method == "volume" and "--method exact does not apply to a voxelised volume" in caplog.text
+
+
+@settings(max_examples=15, deadline=None)
+@given(st.integers(0, 10_000))
+def test_nearest_surface_points_agree_with_brute_force(seed):
+    # points within about an edge of a sphere's surface: the candidate faces (around the 8 nearest
+    # vertices) hold the nearest point, as a search over every face finds it
+    from trimesh.triangles import closest_point
+
+    from intrinsym.shapes.prepare import _nearest_on_faces
+
+    m = Mesh.from_arrays(*icosphere(2))
+    rng = np.random.default_rng(seed)
+    d = rng.normal(size=(20, 3))
+    P = d / np.linalg.norm(d, axis=1, keepdims=True) * rng.uniform(0.8, 1.2, size=(20, 1))
+    dist, face, bary = _nearest_on_faces(m, np.arange(m.n_faces), P)
+    V, F = np.asarray(m.vertices), np.asarray(m.faces)
+    brute = np.array([np.linalg.norm(closest_point(V[F], np.repeat(p[None], len(F), 0)) - p, axis=1).min()
+                      for p in P])
+    np.testing.assert_allclose(dist, brute, rtol=0, atol=1e-12)
+    # the point returned lies on the face it names, at that distance (to the 1e-6 clamp)
+    q = np.einsum("nk,nkd->nd", bary, V[F[face]])
+    np.testing.assert_allclose(np.linalg.norm(q - P, axis=1), brute, atol=1e-5)

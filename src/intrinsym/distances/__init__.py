@@ -108,7 +108,7 @@ def _with_bridge_ends(samples, bridges):
     face = bridges.face.ravel()
     bary = bridges.barycentric.reshape(-1, 3)
     key = np.concatenate([face[:, None].astype(np.float64), bary], axis=1)
-    uniq, first, inverse = np.unique(key, axis=0, return_index=True, return_inverse=True)
+    _, first, inverse = np.unique(key, axis=0, return_index=True, return_inverse=True)
     ends = np.asarray(inverse, np.int64).reshape(-1, 2)
     nodes = Samples(positions=np.vstack([samples.positions, bridges.positions.reshape(-1, 3)[first]]),
                     spacing=samples.spacing,
@@ -156,7 +156,12 @@ def intrinsic_distances(shape, samples, *, method: str | None = None, workers: i
         if name not in METHODS_3D:
             raise InputError(f"unknown 3D distance method {name!r}; expected one of {', '.join(METHODS_3D)}")
         prep = prepare if isinstance(prepare, Preparation) else prepare_mesh(shape, **(prepare or {}))
+        if prep.input_hash != shape.content_hash():
+            raise InputError("the preparation given was made of another mesh; call prepare_mesh(shape) on this one")
         if prep.voxelize:
+            if method not in (None, "auto"):
+                logger.warning("--method %s does not apply to a voxelised volume: its inner distance is used",
+                               method)
             name = "volume"
         how = SYMMETRISE.get(name, "min")
     else:

@@ -120,6 +120,8 @@ class Preparation:
     gap_tolerance : the fusing tolerance in the mesh's units (voxelising
         closes gaps up to it too).
     actions : one sentence per step taken, as logged.
+    input_hash : :meth:`Mesh.content_hash` of the input, so a preparation is
+        never used with another mesh.
     """
 
     mesh: Mesh
@@ -134,6 +136,7 @@ class Preparation:
     largest_gap: float = 0.0
     gap_tolerance: float = 0.0
     actions: tuple[str, ...] = field(default_factory=tuple)
+    input_hash: str = ""
 
     @property
     def voxelize(self) -> bool:
@@ -293,7 +296,8 @@ def _nearest_on_faces(mesh: Mesh, faces_of: np.ndarray, points: np.ndarray, k: i
         v = nn[:, j]
         n_inc = ptr[v + 1] - ptr[v]
         rep = np.repeat(np.arange(len(points)), n_inc)
-        off = np.concatenate([np.arange(ptr[x], ptr[x + 1]) for x in v]) if len(v) else np.zeros(0, np.int64)
+        # the runs ptr[v] .. ptr[v + 1] laid end to end
+        off = np.arange(int(n_inc.sum())) - np.repeat(np.cumsum(n_inc) - n_inc - ptr[v], n_inc)
         cand_p.append(rep)
         cand_f.append(faces_of[order[off] // 3])
     cp, cf = np.concatenate(cand_p), np.concatenate(cand_f)
@@ -558,7 +562,8 @@ def prepare_mesh(mesh: Mesh, **options) -> Preparation:
         logger.warning(msg)
         return Preparation(mesh, np.arange(mesh.n_vertices, dtype=np.int64), Bridges.empty(),
                            volume=Volume(solid, np.asarray(origin, np.float64), float(pitch)),
-                           voxel_resolution=o["voxel_resolution"], gap_tolerance=tol, actions=(msg,), **counts)
+                           voxel_resolution=o["voxel_resolution"], gap_tolerance=tol, actions=(msg,),
+                           input_hash=mesh.content_hash(), **counts)
     actions = []
     work, origin, bridges = mesh, np.arange(mesh.n_vertices, dtype=np.int64), Bridges.empty()
     if not topo.is_manifold:
@@ -605,4 +610,5 @@ def prepare_mesh(mesh: Mesh, **options) -> Preparation:
     for a in actions:
         logger.warning(a)
     return Preparation(work, origin, bridges, n_split=int(len(origin) - mesh.n_vertices), largest_gap=largest,
-                       gap_tolerance=o["fuse_tolerance"] * mesh.mean_edge_length, actions=tuple(actions), **counts)
+                       gap_tolerance=o["fuse_tolerance"] * mesh.mean_edge_length, actions=tuple(actions),
+                       input_hash=mesh.content_hash(), **counts)
