@@ -73,6 +73,9 @@ def test_distances_mesh_and_seed(tmp_path, capsys):
     assert not np.array_equal(za["positions"], zc["positions"])
     assert za["face"].shape == (50,) and za["vertex"].max() < len(V)
     assert str(za["method"]) == "fmm"
+    assert json.loads(str(za["preparation"])) == {"parts": 1, "nonmanifold_edges": 0, "nonmanifold_vertices": 0,
+                                                  "split_vertices": 0, "bridges": 0, "largest_gap": 0.0,
+                                                  "voxelize": False, "voxel_resolution": None, "actions": []}
 
 
 def _bad_inputs(tmp):

@@ -386,6 +386,10 @@ def _distance_arrays(shape, samples, dist, source: str, seed: int) -> dict:
     if samples.face is not None:
         arrays.update(face=np.asarray(samples.face), barycentric=np.asarray(samples.barycentric),
                       vertex=np.asarray(samples.vertex))
+    if dist.preparation is not None:
+        import json
+
+        arrays["preparation"] = np.str_(json.dumps(dist.preparation))
     return arrays
 
 
