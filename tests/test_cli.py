@@ -295,6 +295,21 @@ def test_bad_mesh_preprocessing(case, tmp_path, capsys):
     assert not out.exists()
 
 
+def test_largest_part_keeps_the_larger_ball_and_its_vertex_numbers(tmp_path, capsys):
+    V1, F1 = icosphere(2)
+    src = _off(tmp_path / "two.off", np.r_[V1, 0.5 * V1 + [5.0, 0, 0]], np.r_[F1, F1 + len(V1)])
+    out = tmp_path / "res"
+    code, _, err = _run(["detect", str(src), "-n", "60", "--out", str(out), "--largest-part"], capsys)
+    assert code == 0 and "kept the largest of its 2 separate parts (80.0% of the area)" in err
+    doc = json.loads((out / "result.json").read_text())
+    assert doc["shape"]["n_faces"] == len(F1) and doc["shape"]["n_vertices"] == 2 * len(V1)
+    assert max(doc["samples"]["vertex"]) < len(V1)  # every sample on the unit ball
+    # the result's shape is the largest part: render needs the same flag to load it
+    assert _run(["render", str(out), "--largest-part"], capsys)[0] == 0
+    code, _, err = _run(["render", str(out)], capsys)
+    assert code == 2 and "not the one of this result" in err
+
+
 def test_info_tells_the_pre_processing_a_mesh_would_get(tmp_path, capsys):
     src = _two_balls(tmp_path / "near.off", 0.05)
     code, out, _ = _run(["info", str(src)], capsys)

@@ -169,8 +169,9 @@ def _prepare_options(args, shape) -> dict | None:
 
 
 def _largest_blob_option(p: argparse.ArgumentParser) -> None:
-    p.add_argument("--largest-blob", action="store_true",
-                   help="images with several foreground blobs: keep the largest")
+    p.add_argument("--largest-blob", "--largest-part", action="store_true", dest="largest_blob",
+                   help="images with several foreground blobs, meshes with several separate parts: "
+                        "keep the largest")
 
 
 #: the detector parameters the command line sets (flags named after them)

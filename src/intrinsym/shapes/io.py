@@ -19,7 +19,9 @@ def load_shape(path: str | os.PathLike, *, largest_blob: bool = False):
     ----------
     path : path of the file.
     largest_blob : for images with several separate foreground blobs, keep the
-        largest instead of refusing the image.
+        largest instead of refusing the image; for meshes of several separate
+        parts, keep the largest (:meth:`Mesh.largest_part`) instead of fusing
+        or refusing them.
     """
     p = Path(path)
     ext = p.suffix.lower()
@@ -37,7 +39,8 @@ def load_shape(path: str | os.PathLike, *, largest_blob: bool = False):
     if ext in MESH_EXTENSIONS:
         from .mesh import load_mesh
 
-        return load_mesh(p)
+        mesh = load_mesh(p)
+        return mesh.largest_part() if largest_blob else mesh
     from .region2d import load_region2d
 
     return load_region2d(p, largest_blob=largest_blob)

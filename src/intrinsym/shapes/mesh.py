@@ -492,6 +492,22 @@ class Mesh:
         """(F,) int64 connected-component label of each face (0 .. n_components-1)."""
         return self._topology_data.face_component
 
+    def largest_part(self) -> "Mesh":
+        """The mesh with only the faces of its largest connected component (by area).
+
+        Vertices are all kept (those of the other parts become unreferenced,
+        never sampled), so vertex numbers still match the file's.
+        """
+        comp = self.face_components()
+        k = int(comp.max()) + 1
+        if k == 1:
+            return self
+        area = np.bincount(comp, weights=self.face_areas, minlength=k)
+        keep = comp == int(np.argmax(area))
+        logger.warning("%s: kept the largest of its %d separate parts (%.1f%% of the area)",
+                       self.source or "the mesh", k, 100.0 * area.max() / area.sum())
+        return Mesh.from_arrays(self.vertices, self.faces[keep], source=self.source)
+
     # -- sampling ---------------------------------------------------------------
 
     def uniform_points(

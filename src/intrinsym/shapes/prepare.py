@@ -587,7 +587,8 @@ def prepare_mesh(mesh: Mesh, **options) -> Preparation:
     if k > 1:
         if o["fuse"] == "off":
             raise InputError(f"{where} has {k} separate parts and fusing is off; the distances need one "
-                             "connected surface (--fuse auto bridges close parts, --voxelize on uses the volume)")
+                             "connected surface (--fuse auto bridges close parts, --voxelize on uses the volume, "
+                             "--largest-part keeps the largest)")
         h = work.mean_edge_length
         tol = o["fuse_tolerance"] * h
         gap, links = component_gaps(work, tol, mesh.face_components())
@@ -601,7 +602,8 @@ def prepare_mesh(mesh: Mesh, **options) -> Preparation:
             raise InputError(f"{where} has {k} separate parts, and {int(len(np.unique(label)))} groups of them "
                              f"are farther apart than the fusing tolerance {tol:.4g} "
                              f"({o['fuse_tolerance']:g} mean edges; the nearest gap between them is about "
-                             f"{need:.4g}, {need / h:.2g} mean edges); raise --fuse-tolerance or use --voxelize on")
+                             f"{need:.4g}, {need / h:.2g} mean edges); raise --fuse-tolerance, use --voxelize on or "
+                             "keep the largest part (--largest-part)")
         largest = _widest_joined_gap(gap)
         actions.append(f"{where}: fused {k} separate parts with {len(fused)} bridges where they meet; the "
                        f"widest gap they cross is {largest:.3g} ({largest / h:.2g} mean edges; the tolerance "
