@@ -263,15 +263,18 @@ def _box(extents=(1.0, 0.6, 0.4)):
 
 
 def test_volume_distance_in_a_solid_box_is_near_the_straight_line():
-    # a box is convex: its inner distance is the Euclidean one; the 26-connected grid path is
-    # never shorter (max with the straight line) and longer by a bounded factor plus the voxels
+    # a box is convex: its inner distance is the Euclidean one; the grid path is never shorter
+    # (max with the straight line), longer by 2.5% on average (26-neighbour steps alone: 8%)
+    # and at most by a few voxels (each end sits at its voxel's centre)
     m = _box()
     p = prepare_mesh(m, voxelize="on", voxel_resolution=32)
     s = sample_shape(m, 80, rng=1)
     D = VolumeSolver(p.volume, s).rows(np.arange(len(s)))
     E = np.linalg.norm(s.positions[:, None] - s.positions[None], axis=2)
     assert (D >= E - 1e-12).all()
-    assert (D <= 1.09 * E + 2 * np.sqrt(3) * p.volume.pitch).all()
+    off = E > 0
+    assert ((D[off] - E[off]) / E[off]).mean() < 0.04
+    assert (D <= 1.06 * E + 3 * p.volume.pitch).all()
     # and the solid is filled: the box's volume, to a layer of voxels
     assert p.volume.solid.sum() * p.volume.pitch ** 3 == pytest.approx(0.24, rel=0.35)
 
@@ -303,7 +306,7 @@ def test_volume_distance_goes_around_a_reflex_corner():
     s = Samples(positions=np.array([x, y]), spacing=0.1)
     d = VolumeSolver(p.volume, s).rows(np.array([0]))[0, 1]
     true = np.linalg.norm(x - c) + np.linalg.norm(c - y)
-    assert true * 0.97 <= d <= true * 1.09
+    assert true * 0.97 <= d <= true * 1.05  # measured 1.025
     assert d > 1.2 * np.linalg.norm(x - y)  # not the straight line, which leaves the solid
 
 

@@ -6,17 +6,20 @@ and use[s] inner distance in the constructed volume". How is not said; here:
 - the solid is built by :func:`intrinsym.shapes.prepare.voxel_solid`
   (surface voxels, gaps closed up to the fusing tolerance, cavities
   filled); each sample's voxel is added to it;
-- the inner distance between two voxels is the shortest 26-connected path
-  through the solid, each step its Euclidean length (``p``, ``p sqrt 2``,
-  ``p sqrt 3``), by Dijkstra from each sample's voxel;
+- the inner distance between two voxels is the shortest path through the
+  solid whose steps go up to ``REACH`` = 2 voxels along each axis (49
+  directions, such as (2, 1, 0) and (2, 2, 1), besides the 13 of the
+  26-neighbourhood), each step its Euclidean length and allowed when the
+  box of voxels it spans is solid, by Dijkstra from each sample's voxel;
 - between samples x and y it is ``max(|x - y|, path(x, y))``: never shorter
   than the straight line, and still a metric (the larger of two metrics).
 
 Grid paths are longer than the straight segments they follow where these
-run between the grid's 26 directions: in a solid box (convex, so the inner
-distance is the Euclidean one) by 8% on average, at 32, 64 and 96 voxels
-alike (docs/decisions.md); the tests bound it by 9% plus two voxel
-diagonals.
+run between the grid's directions. In a solid box (convex, so the inner
+distance is the Euclidean one; 200 samples, pairs farther apart than 0.2)
+26-neighbour paths were 8.2% longer on average at 32, 48 and 64 voxels
+alike; with steps of 2 voxels, 2.9%, 2.6% and 2.4%, for 2.1, 1.7 and 1.6
+times the time (docs/decisions.md).
 """
 
 from __future__ import annotations
@@ -34,22 +37,41 @@ def _shifted(d: int, size: int) -> tuple[slice, slice]:
     return slice(max(0, -d), size - max(0, d)), slice(max(0, d), size - max(0, -d))
 
 
-def _grid_graph(solid: np.ndarray, pitch: float):
-    """26-connected graph of the solid's voxels, with Euclidean step lengths."""
+#: longest step of the grid graph, in voxels along each axis (see the module docstring)
+REACH = 2
+
+
+def _steps(reach: int) -> list[tuple[int, int, int]]:
+    """Each undirected grid step up to ``reach`` voxels per axis once, without multiples of shorter ones."""
+    r = range(-reach, reach + 1)
+    return [d for d in ((a, b, c) for a in r for b in r for c in r)
+            if d > (0, 0, 0) and np.gcd.reduce(np.abs(d)) == 1]
+
+
+def _grid_graph(solid: np.ndarray, pitch: float, reach: int = REACH):
+    """The solid's voxels joined by steps up to ``reach`` voxels, each of its Euclidean length.
+
+    A step is an edge when every voxel of the box it spans is solid (a
+    conservative line of sight: the segment between the two centres stays
+    inside those voxels).
+    """
     import scipy.sparse as sp
 
     node = np.full(solid.shape, -1, np.int64)
     node[solid] = np.arange(int(solid.sum()))
     rows, cols, w = [], [], []
-    steps = [(dx, dy, dz) for dx in (0, 1) for dy in (-1, 0, 1) for dz in (-1, 0, 1)
-             if (dx, dy, dz) > (0, 0, 0)]  # each undirected step once
-    for dx, dy, dz in steps:
-        sa, sb = zip(*(_shifted(d, size) for d, size in zip((dx, dy, dz), solid.shape)))
+    for d in _steps(reach):
+        sa, sb = zip(*(_shifted(k, size) for k, size in zip(d, solid.shape)))
         a, b = node[sa], node[sb]
         ok = (a >= 0) & (b >= 0)
+        lo, hi = np.minimum(d, 0), np.maximum(d, 0)
+        for o in np.ndindex(*(hi - lo + 1)):
+            o = np.asarray(o) + lo
+            if o.any() and (o != d).any():
+                ok &= solid[tuple(slice(x.start + k, x.stop + k) for x, k in zip(sa, o))]
         rows.append(a[ok])
         cols.append(b[ok])
-        w.append(np.full(int(ok.sum()), pitch * np.sqrt(dx * dx + dy * dy + dz * dz)))
+        w.append(np.full(int(ok.sum()), pitch * float(np.linalg.norm(d))))
     n = int(solid.sum())
     g = sp.coo_matrix((np.concatenate(w), (np.concatenate(rows), np.concatenate(cols))), shape=(n, n))
     return g.tocsr(), node
