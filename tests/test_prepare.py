@@ -411,13 +411,13 @@ def test_nearest_surface_points_agree_with_brute_force(seed):
     # vertices) hold the nearest point, as a search over every face finds it
     from trimesh.triangles import closest_point
 
-    from intrinsym.shapes.prepare import _nearest_on_faces
+    from intrinsym.shapes.prepare import _Part
 
     m = Mesh.from_arrays(*icosphere(2))
     rng = np.random.default_rng(seed)
     d = rng.normal(size=(20, 3))
     P = d / np.linalg.norm(d, axis=1, keepdims=True) * rng.uniform(0.8, 1.2, size=(20, 1))
-    dist, face, bary = _nearest_on_faces(m, np.arange(m.n_faces), P)
+    dist, face, bary = _Part(m, np.arange(m.n_faces)).nearest(P)
     V, F = np.asarray(m.vertices), np.asarray(m.faces)
     brute = np.array([np.linalg.norm(closest_point(V[F], np.repeat(p[None], len(F), 0)) - p, axis=1).min()
                       for p in P])

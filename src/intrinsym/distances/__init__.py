@@ -149,6 +149,7 @@ def intrinsic_distances(shape, samples, *, method: str | None = None, workers: i
         or a :class:`~intrinsym.shapes.prepare.Preparation` of ``shape`` already made.
     """
     prep = None
+    shape_hash = shape.content_hash()
     if shape.kind == "mesh":
         from ..shapes.prepare import Preparation, prepare_mesh
 
@@ -156,7 +157,7 @@ def intrinsic_distances(shape, samples, *, method: str | None = None, workers: i
         if name not in METHODS_3D:
             raise InputError(f"unknown 3D distance method {name!r}; expected one of {', '.join(METHODS_3D)}")
         prep = prepare if isinstance(prepare, Preparation) else prepare_mesh(shape, **(prepare or {}))
-        if prep.input_hash != shape.content_hash():
+        if prep.input_hash != shape_hash:
             raise InputError("the preparation given was made of another mesh; call prepare_mesh(shape) on this one")
         if prep.voxelize:
             if method not in (None, "auto"):
@@ -170,7 +171,7 @@ def intrinsic_distances(shape, samples, *, method: str | None = None, workers: i
         name, how = "inner", "min"
     described = prep.describe() if prep is not None else None
     directory = cache_dir if cache_dir is not None else _cache.default_cache_dir()
-    key = _cache.cache_key(shape.content_hash(), samples.content_hash(),
+    key = _cache.cache_key(shape_hash, samples.content_hash(),
                            {"method": name, **(prep.key() if prep is not None else {})})
     if cache:
         hit = _cache.load(directory, key)

@@ -48,7 +48,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from ..errors import InputError
-from .mesh import BARYCENTRIC_MIN, Mesh
+from .mesh import BARYCENTRIC_MIN, Mesh, _connected_components
 
 __all__ = ["Bridges", "Preparation", "PREPARE_DEFAULTS", "Volume", "check_prepare_options", "component_gaps",
            "prepare_mesh", "split_nonmanifold", "voxel_solid"]
@@ -182,9 +182,6 @@ def split_nonmanifold(mesh: Mesh) -> tuple[Mesh, np.ndarray]:
     Returns the new mesh and ``origin``: for each of its vertices, the input
     vertex it copies.
     """
-    from scipy.sparse import coo_matrix
-    from scipy.sparse.csgraph import connected_components
-
     F = np.asarray(mesh.faces, np.int64)
     nf, nv = len(F), mesh.n_vertices
     # face sides (f, k): corner k to corner k+1, as undirected vertex pairs
@@ -209,29 +206,23 @@ def split_nonmanifold(mesh: Mesh) -> tuple[Mesh, np.ndarray]:
     same = [(F[:, i] == F[:, j], i, j) for i, j in ((0, 1), (1, 2), (0, 2))]
     ra = np.r_[corner_lo[s0], corner_hi[s0], *(f3[m] + i for m, i, _ in same)]
     rb = np.r_[corner_lo[s1], corner_hi[s1], *(f3[m] + j for m, _, j in same)]
-    g = coo_matrix((np.ones(len(ra), np.int8), (ra, rb)), shape=(3 * nf, 3 * nf))
-    _, fan = connected_components(g, directed=False)
-    corner_vertex = F.ravel()
-    # fans in order of first corner; the first fan of each vertex keeps it
+    _, fan = _connected_components(3 * nf, ra, rb)
+    # fans in order of first corner; the first fan of each vertex keeps it, the
+    # others are numbered from nv on in that order
     fans, first_corner = np.unique(fan, return_index=True)
     order = np.argsort(first_corner, kind="stable")
-    fan_vertex = corner_vertex[first_corner[order]]
-    seen = np.zeros(nv, bool)
-    new_index = np.empty(len(fans), np.int64)
-    extra = []
-    for k, v in zip(order, fan_vertex):
-        if seen[v]:
-            new_index[k] = nv + len(extra)
-            extra.append(v)
-        else:
-            seen[v] = True
-            new_index[k] = v
-    if not extra:
+    fan_vertex = F.ravel()[first_corner[order]]
+    keeps = np.zeros(len(order), bool)
+    keeps[np.unique(fan_vertex, return_index=True)[1]] = True
+    if keeps.all():
         return mesh, np.arange(nv, dtype=np.int64)
+    extra = fan_vertex[~keeps]
+    new_index = np.empty(len(fans), np.int64)
+    new_index[order] = np.where(keeps, fan_vertex, nv + np.cumsum(~keeps) - 1)
     lookup = np.empty(fan.max() + 1, np.int64)
     lookup[fans] = new_index
     new_F = lookup[fan].reshape(nf, 3)
-    origin = np.r_[np.arange(nv), np.asarray(extra, np.int64)]
+    origin = np.r_[np.arange(nv), extra.astype(np.int64)]
     new_V = np.asarray(mesh.vertices)[origin]
     return Mesh.from_arrays(new_V, new_F, source=mesh.source), origin
 
@@ -270,53 +261,57 @@ def _split_bridges(mesh: Mesh, origin: np.ndarray) -> Bridges:
 # ----------------------------------------------------------------------------
 
 
-def _nearest_on_faces(mesh: Mesh, faces_of: np.ndarray, points: np.ndarray, k: int = 8):
-    """Nearest surface point among the faces ``faces_of`` (one part) to each point.
+class _Part:
+    """One part's faces, with the search structures its nearest surface points need (built once)."""
 
-    Candidates: the faces around the part's k vertices nearest to the point
-    (exact when the nearest surface point lies on one of them, which holds
-    unless the part's triangles are much larger than the gap).
-    """
-    from scipy.spatial import cKDTree
-    from trimesh.triangles import closest_point, points_to_barycentric
+    def __init__(self, mesh: Mesh, faces_of: np.ndarray):
+        from scipy.spatial import cKDTree
 
-    V, F = np.asarray(mesh.vertices), np.asarray(mesh.faces)
-    sub = F[faces_of]
-    verts = np.unique(sub)
-    tree = cKDTree(V[verts])
-    kk = min(k, len(verts))
-    _, nn = tree.query(points, k=kk)
-    nn = verts[np.asarray(nn).reshape(len(points), kk)]
-    # vertex -> faces of this part (CSR)
-    corner_v = sub.ravel()
-    order = np.argsort(corner_v, kind="stable")
-    ptr = np.searchsorted(corner_v[order], np.arange(len(V) + 1))
-    cand_p, cand_f = [], []
-    for j in range(kk):
-        v = nn[:, j]
-        n_inc = ptr[v + 1] - ptr[v]
-        rep = np.repeat(np.arange(len(points)), n_inc)
-        # the runs ptr[v] .. ptr[v + 1] laid end to end
-        off = np.arange(int(n_inc.sum())) - np.repeat(np.cumsum(n_inc) - n_inc - ptr[v], n_inc)
-        cand_p.append(rep)
-        cand_f.append(faces_of[order[off] // 3])
-    cp, cf = np.concatenate(cand_p), np.concatenate(cand_f)
-    q = closest_point(V[F[cf]], points[cp])
-    d = np.linalg.norm(q - points[cp], axis=1)
-    best = np.full(len(points), np.inf)
-    np.minimum.at(best, cp, d)
-    pick = np.full(len(points), -1, np.int64)
-    hit = np.flatnonzero(d <= best[cp])
-    pick[cp[hit]] = hit  # any candidate at the minimum
-    face = cf[pick]
-    bary = points_to_barycentric(V[F[face]], q[pick])
-    bary = np.clip(bary, BARYCENTRIC_MIN, None)
-    bary /= bary.sum(axis=1, keepdims=True)
-    return best, face, bary
+        self.V, self.F = np.asarray(mesh.vertices), np.asarray(mesh.faces)
+        self.faces_of = faces_of
+        sub = self.F[faces_of]
+        self.verts = np.unique(sub)
+        self.tree = cKDTree(self.V[self.verts])
+        # vertex -> faces of this part (CSR)
+        corner_v = sub.ravel()
+        self.order = np.argsort(corner_v, kind="stable")
+        self.ptr = np.searchsorted(corner_v[self.order], np.arange(len(self.V) + 1))
 
+    def nearest(self, points: np.ndarray, k: int = 8):
+        """Nearest surface point of the part to each point: ``(distance, face, barycentric)``.
 
-def _part_vertices(mesh: Mesh, comp: np.ndarray, c: int) -> np.ndarray:
-    return np.unique(np.asarray(mesh.faces)[comp == c])
+        Candidates: the faces around the part's k vertices nearest to the
+        point (exact when the nearest surface point lies on one of them,
+        which holds unless the part's triangles are much larger than the gap).
+        """
+        from trimesh.triangles import closest_point, points_to_barycentric
+
+        V, F, ptr = self.V, self.F, self.ptr
+        kk = min(k, len(self.verts))
+        _, nn = self.tree.query(points, k=kk)
+        nn = self.verts[np.asarray(nn).reshape(len(points), kk)]
+        cand_p, cand_f = [], []
+        for j in range(kk):
+            v = nn[:, j]
+            n_inc = ptr[v + 1] - ptr[v]
+            rep = np.repeat(np.arange(len(points)), n_inc)
+            # the runs ptr[v] .. ptr[v + 1] laid end to end
+            off = np.arange(int(n_inc.sum())) - np.repeat(np.cumsum(n_inc) - n_inc - ptr[v], n_inc)
+            cand_p.append(rep)
+            cand_f.append(self.faces_of[self.order[off] // 3])
+        cp, cf = np.concatenate(cand_p), np.concatenate(cand_f)
+        q = closest_point(V[F[cf]], points[cp])
+        d = np.linalg.norm(q - points[cp], axis=1)
+        best = np.full(len(points), np.inf)
+        np.minimum.at(best, cp, d)
+        pick = np.full(len(points), -1, np.int64)
+        hit = np.flatnonzero(d <= best[cp])
+        pick[cp[hit]] = hit  # any candidate at the minimum
+        face = cf[pick]
+        bary = points_to_barycentric(V[F[face]], q[pick])
+        bary = np.clip(bary, BARYCENTRIC_MIN, None)
+        bary /= bary.sum(axis=1, keepdims=True)
+        return best, face, bary
 
 
 def component_gaps(mesh: Mesh, within: float, comp: np.ndarray | None = None) -> tuple[np.ndarray, list]:
@@ -331,13 +326,11 @@ def component_gaps(mesh: Mesh, within: float, comp: np.ndarray | None = None) ->
     ``(a, b, vertex, distance, face, barycentric)`` arrays of the vertices of
     a within ``within`` of b's surface and their nearest points on it.
     """
-    from scipy.spatial import cKDTree
-
     comp = mesh.face_components() if comp is None else np.asarray(comp, np.int64)
     k = int(comp.max()) + 1
-    V, F = np.asarray(mesh.vertices), np.asarray(mesh.faces)
-    verts = [_part_vertices(mesh, comp, c) for c in range(k)]
-    trees = [cKDTree(V[v]) for v in verts]
+    V = np.asarray(mesh.vertices)
+    parts = [_Part(mesh, np.flatnonzero(comp == c)) for c in range(k)]
+    verts = [part.verts for part in parts]
     e = mesh.edges
     elen = np.linalg.norm(V[e[:, 0]] - V[e[:, 1]], axis=1)
     vcomp = np.full(len(V), -1, np.int64)
@@ -349,15 +342,14 @@ def component_gaps(mesh: Mesh, within: float, comp: np.ndarray | None = None) ->
     links = []
     for b in range(k):
         reach = within + longest[b]
-        faces_b = np.flatnonzero(comp == b)
         for a in range(k):
             if a == b:
                 continue
-            d0, _ = trees[b].query(V[verts[a]], distance_upper_bound=reach)
+            d0, _ = parts[b].tree.query(V[verts[a]], distance_upper_bound=reach)
             near = verts[a][np.isfinite(d0)]
             if not len(near):
                 continue
-            d, face, bary = _nearest_on_faces(mesh, faces_b, V[near])
+            d, face, bary = parts[b].nearest(V[near])
             gap[a, b] = d.min()
             ok = d <= within
             if ok.any():
@@ -367,8 +359,6 @@ def component_gaps(mesh: Mesh, within: float, comp: np.ndarray | None = None) ->
 
 def _fuse_bridges(mesh: Mesh, links: list, spacing: float, cap: int, band: float) -> Bridges:
     """At most one bridge per ``spacing`` along each contact (links within ``band`` of the gap), shortest first."""
-    from scipy.spatial import cKDTree
-
     out = []
     by_pair: dict = {}
     for a, b, v, d, face, bary in links:
@@ -384,12 +374,10 @@ def _fuse_bridges(mesh: Mesh, links: list, spacing: float, cap: int, band: float
         pv, pf = _points(mesh, fv, bv), _points(mesh, face, bary)
         # greedy: shortest links first, none within spacing of a chosen one
         chosen: list[int] = []
-        tree_pts: list[np.ndarray] = []
         for i in np.argsort(d, kind="stable"):
-            if tree_pts and cKDTree(np.array(tree_pts)).query(pv[i])[0] < spacing:
+            if chosen and np.linalg.norm(pv[chosen] - pv[i], axis=1).min() < spacing:
                 continue
             chosen.append(int(i))
-            tree_pts.append(pv[i])
             if len(chosen) >= cap:
                 break
         c = np.asarray(chosen, np.int64)
@@ -420,12 +408,8 @@ def _widest_joined_gap(gap: np.ndarray) -> float:
 
 
 def _joined(k: int, pairs) -> np.ndarray:
-    from scipy.sparse import coo_matrix
-    from scipy.sparse.csgraph import connected_components
-
     pairs = np.asarray(list(pairs), np.int64).reshape(-1, 2)
-    g = coo_matrix((np.ones(len(pairs)), (pairs[:, 0], pairs[:, 1])), shape=(k, k))
-    return connected_components(g, directed=False)[1]
+    return _connected_components(k, pairs[:, 0], pairs[:, 1])[1]
 
 
 # ----------------------------------------------------------------------------
@@ -578,22 +562,20 @@ def prepare_mesh(mesh: Mesh, **options) -> Preparation:
             raise InputError(f"{where} has {what}, and splitting them left {after.n_nonmanifold_edges} "
                              f"edge(s) and {after.n_nonmanifold_vertices} vertex(es) non-manifold")
         bridges = _split_bridges(work, origin)
-        actions.append(f"{where}: split {what} into {len(origin) - len(np.unique(origin))} added "
+        actions.append(f"{where}: split {what} into {work.n_vertices - mesh.n_vertices} added "
                        "vertices, joined to their originals at distance 0")
     # parts are the input's components: the copies of a split vertex are
     # already joined by their length-0 bridges (faces keep their order)
     k = n_parts
     largest = 0.0
+    h = work.mean_edge_length
+    tol = o["fuse_tolerance"] * h
     if k > 1:
         if o["fuse"] == "off":
             raise InputError(f"{where} has {k} separate parts and fusing is off; the distances need one "
                              "connected surface (--fuse auto bridges close parts, --voxelize on uses the volume, "
                              "--largest-part keeps the largest)")
-        h = work.mean_edge_length
-        tol = o["fuse_tolerance"] * h
         gap, links = component_gaps(work, tol, mesh.face_components())
-        fused = _fuse_bridges(work, links, o["bridge_spacing"] * h, o["max_bridges_per_contact"],
-                              o["contact_band"] * h)
         pairs = [(a, b) for a, b, *_ in links]
         label = _joined(k, pairs) if pairs else np.arange(k)
         if len(np.unique(label)) > 1:
@@ -604,6 +586,8 @@ def prepare_mesh(mesh: Mesh, **options) -> Preparation:
                              f"({o['fuse_tolerance']:g} mean edges; the nearest gap between them is about "
                              f"{need:.4g}, {need / h:.2g} mean edges); raise --fuse-tolerance, use --voxelize on or "
                              "keep the largest part (--largest-part)")
+        fused = _fuse_bridges(work, links, o["bridge_spacing"] * h, o["max_bridges_per_contact"],
+                              o["contact_band"] * h)
         largest = _widest_joined_gap(gap)
         actions.append(f"{where}: fused {k} separate parts with {len(fused)} bridges where they meet; the "
                        f"widest gap they cross is {largest:.3g} ({largest / h:.2g} mean edges; the tolerance "
@@ -611,6 +595,6 @@ def prepare_mesh(mesh: Mesh, **options) -> Preparation:
         bridges = Bridges.concatenate([bridges, fused])
     for a in actions:
         logger.warning(a)
-    return Preparation(work, origin, bridges, n_split=int(len(origin) - mesh.n_vertices), largest_gap=largest,
-                       gap_tolerance=o["fuse_tolerance"] * mesh.mean_edge_length, actions=tuple(actions),
+    return Preparation(work, origin, bridges, n_split=work.n_vertices - mesh.n_vertices, largest_gap=largest,
+                       gap_tolerance=tol, actions=tuple(actions),
                        input_hash=mesh.content_hash(), **counts)
