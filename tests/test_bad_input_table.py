@@ -11,7 +11,7 @@ BAD_INPUT_TESTS = ("test_bad_input_is_one_line_status_2_no_output", "test_bad_op
                    "test_bad_result_folders_and_sizes", "test_method_on_a_region_is_refused",
                    "test_bad_parameters_are_one_line_errors", "test_bad_api_parameters", "test_unknown_parameter",
                    "test_a_crash_of_the_exact_geodesic_code_is_a_one_line_error", "test_bad_mesh_preprocessing",
-                   "test_bad_prepare_options")
+                   "test_bad_prepare_options", "test_bad_transfer")
 
 
 def test_every_bad_input_row_has_its_test_and_back():
@@ -21,7 +21,7 @@ def test_every_bad_input_row_has_its_test_and_back():
     listed = {node for _, node in rows}
     assert len(listed) == len(rows)  # no test twice
     collected = subprocess.run([sys.executable, "-m", "pytest", "--collect-only", "-q", "-p", "no:cacheprovider",
-                                "tests/test_cli.py", "tests/test_detect.py", "tests/test_prepare.py"], cwd=ROOT, capture_output=True,
+                                "tests/test_cli.py", "tests/test_detect.py", "tests/test_prepare.py", "tests/test_maps.py"], cwd=ROOT, capture_output=True,
                                text=True, check=True).stdout.splitlines()
     nodes = {c.removeprefix("tests/") for c in collected if "::" in c}
     assert listed <= nodes, sorted(listed - nodes)

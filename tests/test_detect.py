@@ -88,11 +88,15 @@ def test_bad_parameters_are_one_line_errors(argv, pattern, tmp_path, capsys):
                                          ({"ssm_affinity": "cosine"}, "ssm_affinity"),
                                          ({"alpha_sampling": "greedy"}, "alpha_sampling"),
                                          ({"voting_scheme": "three-pair"}, "voting_scheme must be"),
-                                         ({"profile": "hks"}, "profile must be")],
+                                         ({"profile": "hks"}, "profile must be"),
+                                         ({"map_anchors": 0}, "map_anchors must be a positive integer"),
+                                         ({"max_maps": 1.5}, "max_maps must be a positive integer"),
+                                         ({"map_min_coverage": 1.5}, "map_min_coverage must be a fraction")],
                          ids=["scale_min_share 1", "map_agreement 0", "symmetry_split_quality 1.5",
                               "symmetry_split_levels 0", "ssm_max_pairs negative", "sigma_b_local negative",
                               "pairs_per_sample negative", "unknown ssm_affinity", "unknown alpha_sampling",
-                              "unknown voting_scheme", "unknown profile"])
+                              "unknown voting_scheme", "unknown profile", "map_anchors 0", "max_maps 1.5",
+                              "map_min_coverage 1.5"])
 def test_bad_api_parameters(scene, kw, pattern):
     with pytest.raises(InputError, match=pattern):
         detect(scene, n_samples=50, rng=0, cache=False, **kw)

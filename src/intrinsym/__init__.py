@@ -28,6 +28,7 @@ _LAZY = {
     "Samples": "sampling", "sample_shape": "sampling",
     "Mesh": "shapes", "MeshTopology": "shapes", "Region2D": "shapes", "load_mesh": "shapes",
     "load_region2d": "shapes", "load_shape": "shapes",
+    "transfer": "outputs", "read_result": "outputs", "write_result": "outputs",
 }
 
 
@@ -56,5 +57,8 @@ __all__ = [
     "load_region2d",
     "load_shape",
     "make_solver",
+    "read_result",
     "sample_shape",
+    "transfer",
+    "write_result",
 ]

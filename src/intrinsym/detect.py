@@ -134,6 +134,13 @@ DEFAULTS = dict(
     # 7-13: 11/14 either way (docs/decisions.md).
     symmetry_split_levels=3,
     k_max_symmetries=10,
+    # self-maps of each non-void symmetry (not in the paper, Sec. 8; symmetries/maps.py):
+    # anchors of the extension and the confidence, maps per symmetry, the share of the
+    # domain a map must reach with confidence
+    self_maps=True,
+    map_anchors=32,
+    max_maps=4,
+    map_min_coverage=0.2,
     max_rounds=20000,
 )
 
@@ -207,13 +214,15 @@ def _check_parameters(p: dict) -> None:
         raise InputError(f"pairs_per_sample must be a positive number, got {p['pairs_per_sample']!r}")
     if p["tol"] < 0:
         raise InputError(f"tol must be >= 0, got {p['tol']!r}")
+    if not (0 <= p["map_min_coverage"] <= 1):
+        raise InputError(f"map_min_coverage must be a fraction in [0, 1], got {p['map_min_coverage']!r}")
     for name in ("scm_smax_samples", "ssm_max_pairs"):
         if int(p[name]) != p[name] or p[name] < 0:
             raise InputError(f"{name} must be a non-negative integer, got {p[name]!r}")
     if not (0 <= p["symmetry_split_quality"] <= 1):
         raise InputError(f"symmetry_split_quality must be in [0, 1], got {p['symmetry_split_quality']!r}")
     for name in ("n_bins", "ssm_neighbours", "scm_knn", "k_max_scales", "k_max_symmetries", "max_rounds",
-                 "symmetry_split_levels"):
+                 "symmetry_split_levels", "map_anchors", "max_maps"):
         if int(p[name]) != p[name] or p[name] < 1:
             raise InputError(f"{name} must be a positive integer, got {p[name]!r}")
     if p["voting_scheme"] not in ("two-pair", "one-pair"):
@@ -360,8 +369,8 @@ def _profiles(D, voting, L, p, width):
                                        n_bins=p["n_bins"], sigma_b=width)
 
 
-def scales_and_symmetries(D, positions, voting, p, gen, timings):
-    """Sec. 5 and 6 on arrays: profiles, SSM, scale clusters, then an SCM per scale."""
+def scales_and_symmetries(D, positions, voting, p, gen, timings, h):
+    """Sec. 5 and 6 on arrays: profiles, SSM, scale clusters, then an SCM per scale; each symmetry's maps."""
     from .symmetries import set_deviations
 
     L = float(D.max())
@@ -403,7 +412,33 @@ def scales_and_symmetries(D, positions, voting, p, gen, timings):
             bar.update(1)
     scales.sort(key=lambda s: -s.scale)
     timings["scm"] = time.perf_counter() - t
+    if p["self_maps"]:
+        t = time.perf_counter()
+        scales = [_with_maps(D, sc, p, L, h) for sc in scales]
+        timings["maps"] = time.perf_counter() - t
     return profiles, scale_labels, tuple(scales)
+
+
+def _with_maps(D, scale, p, L, h):
+    """The scale with a self-map for each non-void symmetry (symmetries/maps.py)."""
+    from dataclasses import replace
+
+    from .symmetries.maps import symmetry_maps
+
+    syms = []
+    in_dom = np.zeros(len(D), bool)
+    for sym in scale.symmetries:
+        if sym.void:
+            syms.append(sym)
+            continue
+        in_dom[:] = False
+        in_dom[sym.samples] = True
+        pairs = scale.pairs[in_dom[scale.pairs[:, 0]] | in_dom[scale.pairs[:, 1]]]
+        maps = symmetry_maps(D, pairs, sym.samples, scale.points, eps_d=p["eps_d"], tol=p["tol"] * h, h=h, L=L,
+                             agreement=p["map_agreement"], n_anchors=p["map_anchors"], max_maps=p["max_maps"],
+                             min_coverage=p["map_min_coverage"])
+        syms.append(replace(sym, maps=maps))
+    return replace(scale, symmetries=tuple(syms))
 
 
 def _threadsafe_numba() -> bool:
@@ -546,7 +581,7 @@ def _detect_on_distances(shape, n, samples, dist, p, gen, timings, t0):
         raise InputError(f"voting found {len(voting.pairs)} symmetric pairs; nothing to cluster "
                          "(the shape may have no partial symmetry at these tolerances)")
     profiles, scale_labels, scales = scales_and_symmetries(D, np.asarray(samples.positions), voting, p, gen,
-                                                           timings)
+                                                           timings, h=h)
     timings["total"] = time.perf_counter() - t0
     logger.info("detected %d scales", len(scales))
     return DetectionResult(shape=shape.describe(), samples=samples, diameter=float(dist.diameter),

@@ -14,11 +14,23 @@ class Symmetry:
     ``coverage`` is the number of the scale's symmetric pairs with at least
     one end in the domain; a domain is ``void`` when that is below the void
     fraction (10%) of the scale cluster's points (Sec. 6).
+
+    ``maps`` says which sample goes where (beyond the paper, Sec. 8 "From
+    clusters to self-maps"; :mod:`intrinsym.symmetries.maps`): one
+    :class:`~intrinsym.symmetries.maps.SelfMap` for a reflection, up to one
+    per transposition for a symmetry of several parts; none for a void
+    domain or when no consistent map was found.
     """
 
     samples: np.ndarray
     void: bool
     coverage: int
+    maps: tuple = ()
+
+    @property
+    def map(self):
+        """The symmetry's best map (the one covering most of its domain), or None."""
+        return self.maps[0] if self.maps else None
 
 
 @dataclass(frozen=True, eq=False)

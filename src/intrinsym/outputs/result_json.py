@@ -41,8 +41,8 @@ def result_to_json(result) -> dict:
         scales.append({
             "scale": sc.scale,
             "pairs": sc.pairs.tolist(),
-            "symmetries": [{"samples": sym.samples.tolist(), "void": bool(sym.void), "coverage": sym.coverage}
-                           for sym in sc.symmetries],
+            "symmetries": [{"samples": sym.samples.tolist(), "void": bool(sym.void), "coverage": sym.coverage,
+                            **_map_keys(sym)} for sym in sc.symmetries],
         })
     timings = dict(result.timings)
     return _py({
@@ -55,6 +55,36 @@ def result_to_json(result) -> dict:
         "timings_s": timings,
         "diagnostics": result.diagnostics,
     })
+
+
+def _map_keys(sym) -> dict:
+    """A symmetry's maps in result.json: every map's rows one after another, the map of each row, its
+    confidence and whether it was voted, and each map's scores (NaN written as null)."""
+    maps = sym.maps
+    rows = np.concatenate([np.stack([f.source, f.target], 1) for f in maps]) if maps else np.zeros((0, 2), int)
+    return {"map": rows.tolist(),
+            "map_index": np.repeat(np.arange(len(maps)), [len(f.source) for f in maps]).tolist(),
+            "map_confidence": [float(c) for f in maps for c in f.confidence],
+            "map_voted": [bool(v) for f in maps for v in f.voted],
+            "map_distortion": [{k: (None if v != v else v) for k, v in f.quality().items()} for f in maps]}
+
+
+def _maps_of(s: dict) -> tuple:
+    """The SelfMaps of one result.json symmetry (:func:`_map_keys` read back)."""
+    from ..symmetries.maps import SelfMap
+
+    rows = np.asarray(s.get("map", []), np.int64).reshape(-1, 2)
+    index = np.asarray(s.get("map_index", []), np.int64)
+    conf = np.asarray(s.get("map_confidence", []), np.float64)
+    voted = np.asarray(s.get("map_voted", []), bool)
+    out = []
+    for k, q in enumerate(s.get("map_distortion", [])):
+        sel = index == k
+        q = {key: float("nan") if v is None else float(v) for key, v in q.items()}
+        out.append(SelfMap(source=rows[sel, 0], target=rows[sel, 1], confidence=conf[sel], voted=voted[sel],
+                           distortion_mean=q["mean"], distortion_p90=q["p90"], involution_error=q["involution"],
+                           coverage=q["coverage"]))
+    return tuple(out)
 
 
 def result_arrays(result) -> dict:
@@ -181,8 +211,12 @@ def write_result(result, folder: str | os.PathLike, shape=None, *, figures: bool
         if shape is not None:
             from .labels import shape_labels
 
+            from .transfer import dense_maps
+
             labels = shape_labels(shape, result)
             arrays.update(label_arrays(labels))
+            keys, dense = dense_maps(result, labels)
+            arrays.update(dense_map_keys=keys, dense_maps=dense)
             if shape.kind == "mesh":
                 write_scale_meshes(shape, result, labels, tmp / "meshes")
                 names.append("meshes")
@@ -244,7 +278,7 @@ def read_result(folder: str | os.PathLike):
     scales = []
     for k, sc in enumerate(doc["scales"]):
         syms = tuple(Symmetry(samples=np.asarray(s["samples"], np.int64), void=bool(s["void"]),
-                              coverage=int(s.get("coverage", 0))) for s in sc["symmetries"])
+                              coverage=int(s.get("coverage", 0)), maps=_maps_of(s)) for s in sc["symmetries"])
         scales.append(Scale(scale=float(sc["scale"]), pair_indices=arrays[f"scale{k}_pair_indices"],
                             pairs=np.asarray(sc["pairs"], np.int64).reshape(-1, 2), points=arrays[f"scale{k}_points"],
                             labels=arrays[f"scale{k}_labels"], symmetries=syms))

@@ -1,0 +1,233 @@
+"""Self-maps of detected symmetries: maps known by construction, their scores, transfer, the result files."""
+
+import json
+
+import numpy as np
+import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
+from scipy.spatial.distance import cdist
+
+from intrinsym import InputError, read_result, transfer, write_result
+from intrinsym.symmetries.maps import consistent_involutions, involution_error, map_distortion, symmetry_maps
+from intrinsym.voting.criterion import filter_satisfying
+
+
+def _mirror_grid(nx=12, ny=8, seed=0):
+    """Points of the rectangle [-1, 1] x [0, 1], exactly symmetric under x -> -x (a column on the axis);
+    the plane's straight-line distances are the rectangle's intrinsic (inner) ones. Returns the points,
+    the distances, each point's mirror image, its image under y -> 1 - y and the spacing h."""
+    rng = np.random.default_rng(seed)
+    xs = (np.arange(nx) + 0.5) / nx
+    ys = (np.arange(ny) + 0.5) / ny
+    half = np.array([(x, y) for x in xs for y in ys]) + rng.uniform(-0.01, 0.01, (nx * ny, 2))
+    half[:, 1] = np.clip(half[:, 1], 0.01, 0.99)
+    axis = np.c_[np.zeros(ny), ys]
+    P = np.r_[half, half * [-1, 1], axis]
+    m = len(half)
+    mirror = np.r_[np.arange(m, 2 * m), np.arange(m), 2 * m + np.arange(ny)]
+    D = cdist(P, P)
+    flip = cdist(np.c_[P[:, 0], 1 - P[:, 1]], P).argmin(axis=1)
+    return P, D, mirror, flip, np.sqrt(2.0 / len(P))
+
+
+def _pairs_of(f, idx):
+    return np.unique(np.sort(np.c_[idx, f[idx]], axis=1), axis=0)
+
+
+def test_a_mirror_is_recovered_from_a_third_of_its_pairs_and_extended_to_the_rest():
+    P, D, mirror, _, h = _mirror_grid()
+    rng = np.random.default_rng(1)
+    half = np.flatnonzero(P[:, 0] > 0)
+    pairs = _pairs_of(mirror, rng.choice(half, len(half) // 3, replace=False))
+    # distractors: pairs of no isometry (random, wide)
+    junk = rng.integers(0, len(P), (25, 2))
+    junk = junk[D[junk[:, 0], junk[:, 1]] > 0.3]
+    maps = symmetry_maps(D, np.r_[pairs, np.sort(junk, axis=1)], np.arange(len(P)), np.arange(len(P)),
+                         eps_d=0.03, tol=0.5 * h, h=h)
+    f = maps[0]
+    assert f.coverage >= 0.95
+    # the image of every mapped point is its mirror image (axis points: themselves)
+    assert np.mean(f.target == mirror[f.source]) >= 0.97
+    assert set(np.flatnonzero(f.voted)) <= set(np.flatnonzero(f.target == mirror[f.source]))
+    assert f.distortion_mean < 0.005 and f.involution_error < 0.005
+    assert f.voted.sum() == 2 * len(pairs)  # both directions of each voted pair
+    assert ((f.confidence >= 0.5) & (f.confidence <= 1)).all()
+
+
+def test_two_distinct_involutions_become_two_maps():
+    P, D, mirror, flip, h = _mirror_grid(12, 12)
+    rng = np.random.default_rng(2)
+    a = _pairs_of(mirror, rng.choice(np.flatnonzero(P[:, 0] > 0), 40, replace=False))
+    top = np.flatnonzero((P[:, 1] > 0.5) & (flip != np.arange(len(P))))
+    b = _pairs_of(flip, rng.choice(top, 40, replace=False))
+    maps = symmetry_maps(D, np.r_[a, b], np.arange(len(P)), np.arange(len(P)), eps_d=0.03, tol=0.5 * h, h=h)
+    assert len(maps) == 2
+    kinds = sorted((np.mean(f.target == mirror[f.source]) > 0.9, np.mean(f.target == flip[f.source]) > 0.9)
+                   for f in maps)
+    assert kinds == [(False, True), (True, False)]  # one is the mirror, the other the flip
+    assert all(f.coverage > 0.9 for f in maps)
+
+
+def test_a_map_of_one_part_of_three_copies_does_not_reach_the_third():
+    # three copies of a blob on a line; pairs of the transposition copy 1 <-> copy 3 (the mirror of the row)
+    rng = np.random.default_rng(3)
+    blob = rng.uniform(-0.4, 0.4, (30, 2))
+    blob = np.r_[blob, blob * [-1, 1]]  # each blob mirror-symmetric, so the row's mirror maps copies onto copies
+    P = np.r_[blob + [-2, 0], blob, blob + [2, 0]]
+    D = cdist(P, P)
+    m = len(blob)
+    row_mirror = cdist(P * [-1, 1], P).argmin(axis=1)
+    pairs = _pairs_of(row_mirror, np.arange(0, m, 2))  # copy 1's points with their images in copy 3
+    h = np.sqrt(3 * 0.64 / len(P))
+    domain = np.r_[np.arange(m), np.arange(2 * m, 3 * m)]
+    f = symmetry_maps(D, pairs, domain, np.arange(len(P)), eps_d=0.03, tol=0.5 * h, h=h)[0]
+    assert np.mean(f.target == row_mirror[f.source]) >= 0.95 and f.coverage >= 0.95
+    assert not np.isin(f.source, np.arange(m, 2 * m)).any()  # the middle copy is not in the domain
+
+
+def test_distortion_and_involution_error_by_hand():
+    P, D, mirror, _, _ = _mirror_grid(6, 4)
+    src = np.arange(len(P))
+    assert map_distortion(D, src, mirror, 1.0) == (0.0, 0.0)
+    assert involution_error(D, src, mirror, 1.0) == 0.0
+    # a constant map: every distance is lost, d(x, y) / L on average
+    const = np.zeros(len(P), np.int64)
+    mean, _ = map_distortion(D, src, const, 2.0, max_points=len(P))
+    iu = np.triu_indices(len(P), 1)
+    assert mean == pytest.approx(D[iu].mean() / 2.0)
+    assert involution_error(D, src, const, 1.0) == pytest.approx(D[0].mean())
+
+
+@settings(max_examples=25, deadline=None, derandomize=True)
+@given(seed=st.integers(0, 10_000), n_true=st.integers(8, 30), n_junk=st.integers(0, 30))
+def test_cores_are_one_to_one_disjoint_and_find_a_planted_mirror(seed, n_true, n_junk):
+    P, D, mirror, _, h = _mirror_grid(10, 6, seed=seed % 7)
+    rng = np.random.default_rng(seed)
+    planted = _pairs_of(mirror, rng.choice(np.flatnonzero(P[:, 0] > 0), n_true, replace=False))
+    junk = rng.integers(0, len(P), (n_junk, 2))
+    junk = np.sort(junk[D[junk[:, 0], junk[:, 1]] > 0.3], axis=1)
+    pairs = np.unique(np.r_[planted, junk], axis=0)
+    cores = consistent_involutions(D, pairs, eps_d=0.03, tol=0.5 * h, agreement=0.9)
+    seen = np.concatenate(cores) if cores else np.zeros(0, int)
+    assert len(np.unique(seen)) == len(seen)  # no pair in two cores
+    for core in cores:
+        ends = pairs[core].ravel()
+        assert len(np.unique(ends)) == len(ends)  # one image per point
+    is_true = (mirror[pairs[:, 0]] == pairs[:, 1])
+    first = cores[0]
+    assert is_true[first].mean() >= 0.9 and is_true[first].sum() >= 0.8 * n_true
+
+
+# --- on a detection -------------------------------------------------------------------------------------
+
+
+@pytest.fixture(scope="module")
+def figure():
+    from intrinsym.detect import detect
+    from intrinsym.shapes.generate import figures_on_base
+
+    shape = figures_on_base(1)  # one mirror-symmetric figure on a base: the mirror is x -> 24 - x
+    return shape, detect(shape, n_samples=300, rng=0, cache=False)
+
+
+def _mirror_share(res, f):
+    X = np.asarray(res.samples.positions)
+    err = np.linalg.norm(np.c_[24.0 - X[f.source, 0], X[f.source, 1]] - X[f.target], axis=1)
+    return float(np.mean(err < 1.5 * res.samples.spacing))
+
+
+def _best(res):
+    """(share of its rows that are the mirror, share of all samples it maps, scale, symmetry) of the best map."""
+    n = len(res.samples)
+    return max((_mirror_share(res, f) * len(f.source) / n, k, j) for k, sc in enumerate(res.scales)
+               for j, s in enumerate(sc.symmetries) for f in s.maps[:1])
+
+
+def test_the_figure_mirror_is_one_symmetry_best_map(figure):
+    _, res = figure
+    share, k, j = _best(res)
+    f = res.scales[k].symmetries[j].map
+    assert _mirror_share(res, f) >= 0.95 and share >= 0.6
+    assert f.distortion_p90 < 0.03 and f.involution_error < 0.01
+    for sc in res.scales:
+        for s in sc.symmetries:
+            assert (not s.maps) if s.void else True
+            for g in s.maps:
+                assert np.isin(g.source, s.samples).all() and np.isin(g.target, sc.points).all()
+                assert len(np.unique(g.source)) == len(g.source)
+
+
+def test_transfer_moves_values_along_the_mirror(figure):
+    shape, res = figure
+    _, k, j = _best(res)
+    X = np.asarray(res.samples.positions)
+    moved = transfer(res, X[:, 0], (k, j))
+    ok = ~np.isnan(moved)
+    assert ok.mean() >= 0.6
+    assert np.mean(np.abs(moved[ok] - (24.0 - X[ok, 0])) < 1.5 * res.samples.spacing) >= 0.95
+    # on the whole shape: a pixel's x goes to its mirror pixel
+    from intrinsym.outputs import shape_labels
+
+    lab = shape_labels(shape, res)
+    rows, cols = lab.grid_shape
+    px = lab.grid_origin[0] + lab.grid_step * (np.arange(rows * cols) % cols)
+    on_pixels = transfer(res, px, (k, j), shape=shape)
+    ok = ~np.isnan(on_pixels)
+    assert ok.sum() > 0.4 * (lab.nearest_sample >= 0).sum()
+    assert np.median(np.abs(on_pixels[ok] - (24.0 - px[ok]))) < 1.5 * res.samples.spacing
+
+
+@pytest.mark.parametrize("values, symmetry, kw, pattern", [
+    ("wrong length", (0, 0), {}, "expected one per sample"),
+    ("nan", (0, 0), {}, "must be finite"),
+    ("ok", (99, 0), {}, "no scale 99"),
+    ("ok", (0, 99), {}, "no symmetry 99 in scale 0"),
+    ("ok", "first", {}, "symmetry must be (scale index, symmetry index)"),
+    ("ok", (0, 0), {"map_index": 7}, "map(s), got map 7"),
+    ("scalar", (0, 0), {}, "got a scalar"),
+    ("ok", "void", {}, "has no map (it is void)"),
+], ids=["values of the wrong length", "NaN values", "unknown scale", "unknown symmetry", "symmetry not a pair",
+        "unknown map", "scalar values", "void symmetry"])
+def test_bad_transfer(figure, values, symmetry, kw, pattern):
+    _, res = figure
+    n = len(res.samples)
+    _, k, j = _best(res)
+    vals = {"wrong length": np.zeros(n + 1), "nan": np.r_[np.nan, np.zeros(n - 1)], "ok": np.zeros(n),
+            "scalar": 1.0}[values]
+    if symmetry == "void":
+        symmetry = next(((a, b) for a, sc in enumerate(res.scales) for b, s in enumerate(sc.symmetries) if s.void),
+                        None)
+        if symmetry is None:
+            pytest.skip("this detection has no void symmetry")
+    elif symmetry == (0, 0):
+        symmetry = (k, j)
+    with pytest.raises(InputError) as e:
+        transfer(res, vals, symmetry, **kw)
+    assert pattern in str(e.value) and "\n" not in str(e.value)
+
+
+def test_maps_survive_the_result_files(figure, tmp_path):
+    shape, res = figure
+    write_result(res, tmp_path / "r", shape=shape)
+    doc = json.loads((tmp_path / "r" / "result.json").read_text())
+    back = read_result(tmp_path / "r")
+    z = np.load(tmp_path / "r" / "result.npz")
+    keys = [tuple(k) for k in z["dense_map_keys"]]
+    for k, (sc, sc2) in enumerate(zip(res.scales, back.scales)):
+        for j, (s, s2) in enumerate(zip(sc.symmetries, sc2.symmetries)):
+            js = doc["scales"][k]["symmetries"][j]
+            assert len(js["map"]) == len(js["map_confidence"]) == len(js["map_index"]) == sum(
+                len(f.source) for f in s.maps)
+            assert len(s2.maps) == len(s.maps) == len(js["map_distortion"])
+            for m, (f, g) in enumerate(zip(s.maps, s2.maps)):
+                for a in ("source", "target", "confidence", "voted"):
+                    np.testing.assert_array_equal(getattr(f, a), getattr(g, a))
+                assert f.quality() == pytest.approx(g.quality(), nan_ok=True)
+                dense = z["dense_maps"][keys.index((k, j, m))]
+                near = z["pixel_nearest_sample"]
+                img = f.image(len(res.samples))
+                # a pixel goes where its nearest sample goes
+                hit = (near >= 0) & (img[np.maximum(near, 0)] >= 0)
+                assert ((dense >= 0) == hit).all()
+    assert len(keys) == sum(len(s.maps) for sc in res.scales for s in sc.symmetries)
