@@ -65,7 +65,7 @@ class SelfMap:
     voted : (k,) bool, True where the correspondence is a voted pair, False
         where the map was extended to the sample.
     distortion_mean, distortion_p90 : |d(x, y) - d(f(x), f(y))| / L_X over pairs
-        of sources (up to 200 spread sources).
+        of sources (up to 120 spread sources).
     involution_error : mean d(f(f(x)), x) / L_X over the sources whose image is
         a source too (NaN when none is).
     coverage : share of the domain's samples mapped with confidence >= 1/2.
@@ -218,7 +218,9 @@ class _Anchors:
         self.A = spread(D, src, k)
         self.B = tgt[[pos[int(a)] for a in self.A]]
         self.cand = cand
-        self.CA, self.CB = D[np.ix_(cand, self.A)], D[np.ix_(cand, self.B)]
+        # rows of D, then their columns: contiguous reads (D[np.ix_(cand, A)] gathers across rows)
+        self.CA = np.ascontiguousarray(D[self.A][:, cand].T)
+        self.CB = np.ascontiguousarray(D[self.B][:, cand].T)
 
     def extend(self, xs, eps, tol):
         return _extend(self.D, np.ascontiguousarray(xs, np.int64), self.src, self.tgt, self.A, self.B, self.cand,
@@ -230,7 +232,7 @@ class _Anchors:
 
 
 def map_distortion(D: np.ndarray, source: np.ndarray, target: np.ndarray, L: float,
-                   max_points: int = 200) -> tuple[float, float]:
+                   max_points: int = 120) -> tuple[float, float]:
     """Mean and 90th percentile of |d(x, y) - d(f(x), f(y))| / L over pairs of (up to ``max_points`` spread) sources."""
     if len(source) < 2 or L <= 0:
         return float("nan"), float("nan")
@@ -269,7 +271,7 @@ def symmetry_maps(D: np.ndarray, pairs: np.ndarray, domain: np.ndarray, candidat
     L : L_X (default ``D.max()``).
     agreement : share of a core's other pairs each of its pairs satisfies (1) with.
     n_anchors : anchors of the extension and of the confidence.
-    max_maps : at most this many maps (and twice as many cores tried).
+    max_maps : at most this many maps (and two more cores tried).
     min_coverage : a map must map at least this share of the domain with
         confidence; a consistent core that only a limb's fold supports maps
         little more than itself.
@@ -285,7 +287,7 @@ def symmetry_maps(D: np.ndarray, pairs: np.ndarray, domain: np.ndarray, candidat
     in_dom = np.zeros(len(D), bool)
     in_dom[domain] = True
     cores = consistent_involutions(D, pairs, eps_d=eps, tol=tol, agreement=agreement, min_pairs=3,
-                                   max_maps=2 * max_maps)
+                                   max_maps=max_maps + 2)
     probe = spread(D, domain, n_probe)
     found = []
     for core in cores:
@@ -294,37 +296,42 @@ def symmetry_maps(D: np.ndarray, pairs: np.ndarray, domain: np.ndarray, candidat
         src, tgt = np.r_[p[:, 0], p[:, 1]], np.r_[p[:, 1], p[:, 0]]
         anchors = _Anchors(D, src, tgt, n_anchors, np.union1d(candidates, tgt))
         # compared first on spread probes: the share of them mapped with confidence
-        _, ok = anchors.extend(probe, eps, tol)
-        share = float(np.mean(ok >= min_confidence * len(anchors.A)))
+        img, ok = anchors.extend(probe, eps, tol)
+        good = ok >= min_confidence * len(anchors.A)
+        share = float(np.mean(good))
         if share >= min_coverage:
-            found.append((share, src, tgt, anchors))
+            found.append((share, src, tgt, anchors, probe[good], img[good]))
     found.sort(key=lambda f: -f[0])
     maps = []
-    for _, src, tgt, anchors in found:
+    for _, src, tgt, anchors, p_src, p_tgt in found:
         if len(maps) >= max_maps:
             break
-        f = _full_map(D, domain, in_dom, src, tgt, anchors, eps, tol, L, min_confidence)
+        f = _full_map(D, domain, in_dom, src, tgt, anchors, p_src, p_tgt, eps, tol, L, min_confidence)
         if f.coverage >= min_coverage and not any(_repeats(D, f, g, 2.0 * h) for g in maps):
             maps.append(f)
     maps.sort(key=lambda f: -f.coverage)
     return tuple(maps)
 
 
-def _full_map(D, domain, in_dom, src, tgt, anchors, eps, tol, L, min_confidence) -> SelfMap:
-    """A core extended to every domain sample it maps with confidence, then once more from anchors
-    spread over that whole map (the core's own anchors may all lie on one limb), with its scores."""
+def _full_map(D, domain, in_dom, src, tgt, anchors, p_src, p_tgt, eps, tol, L, min_confidence) -> SelfMap:
+    """A core extended to every domain sample, from anchors spread over the core and the probes it maps
+    (the core's own anchors may all lie on one limb; the probes reach the whole domain, and make each
+    sample's nearest known pair near, so its shell thin), with its scores."""
+    if len(p_src):
+        # both directions of the probes' correspondences, as for the core's pairs (a probe's
+        # image may be a core sample or another probe: keep each sample's first correspondence)
+        both_s, both_t = np.r_[src, p_src, p_tgt], np.r_[tgt, p_tgt, p_src]
+        _, first = np.unique(both_s, return_index=True)
+        anchors = _Anchors(D, both_s[np.sort(first)], both_t[np.sort(first)], len(anchors.A), anchors.cand)
     keep = in_dom[src]
     s_rows, t_rows = src[keep], tgt[keep]
     todo = domain[~np.isin(domain, s_rows)]
-    for rnd in range(2):
-        ext, ext_ok = anchors.extend(todo, eps, tol)
-        own_ok = anchors.agreement(s_rows, t_rows, eps, tol)
-        source, target = np.r_[s_rows, todo], np.r_[t_rows, ext]
-        conf = np.r_[own_ok, ext_ok] / len(anchors.A)
-        voted = np.r_[np.ones(len(s_rows), bool), np.zeros(len(todo), bool)]
-        good = conf >= min_confidence
-        if rnd == 0 and good.sum() > len(anchors.A):
-            anchors = _Anchors(D, source[good], target[good], len(anchors.A), anchors.cand)
+    ext, ext_ok = anchors.extend(todo, eps, tol)
+    own_ok = anchors.agreement(s_rows, t_rows, eps, tol)
+    source, target = np.r_[s_rows, todo], np.r_[t_rows, ext]
+    conf = np.r_[own_ok, ext_ok] / len(anchors.A)
+    voted = np.r_[np.ones(len(s_rows), bool), np.zeros(len(todo), bool)]
+    good = conf >= min_confidence
     order = np.argsort(source[good], kind="stable")
     source, target, conf, voted = (a[good][order] for a in (source, target, conf, voted))
     mean, p90 = map_distortion(D, source, target, L)
