@@ -58,7 +58,7 @@ def test_region_figures_show_one_colour_per_symmetry(tmp_path):
     res = detect(shape, n_samples=300, rng=0, cache=False)
     paths = render_figures(shape, res, tmp_path / "f")
     names = {p.name for p in paths}
-    assert {"overview.png", "pairs.png", "profiles.png"} <= names
+    assert {"overview.png", "pairs.png", "profiles.png", "maps.png"} <= names
     labels = shape_labels(shape, res)
     for k, scale in enumerate(res.scales):
         got = _palette_colours_in(_png(tmp_path / "f" / f"scale_{k:02d}.png"))
@@ -120,6 +120,20 @@ def test_import_intrinsym_loads_no_plotting_package():
             "print(sorted(m for m in ('matplotlib', 'pyvista', 'plotly', 'vtk') if m in sys.modules))")
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True).stdout
     assert out.strip() == "[]"
+
+
+def test_map_colours_tell_a_mirror_from_the_identity():
+    # maps.png colours the domain by position along its principal directions: a mirror across the
+    # smallest one must change the colours (blue), keep the other channels, and map the colours back
+    from intrinsym.render.figures import _hues
+
+    P = np.random.default_rng(0).normal(size=(400, 3)) * [3.0, 2.0, 1.0]
+    P = np.r_[P, P * [1, 1, -1]]  # exactly symmetric across z = 0, the smallest direction
+    mirror = np.r_[np.arange(400, 800), np.arange(400)]
+    c = _hues(P, np.arange(len(P)))
+    assert np.abs(c - c[mirror])[:, :2].max() < 1e-9
+    assert np.mean(np.abs(c - c[mirror])[:, 2]) > 0.15
+    assert (c >= 0.1 - 1e-12).all() and (c <= 0.95 + 1e-12).all()
 
 
 def test_saved_result_reads_back_whole(tmp_path):

@@ -284,12 +284,80 @@ def _profiles(result, folder: Path, per_scale: int = 3, rng=0) -> Path:
     return _save(fig, folder / "profiles.png", plt)
 
 
+def _best_maps(result, most: int):
+    """(scale, symmetry, map) of the maps that carry the most samples, at most ``most``, largest first."""
+    found = [(len(f.source), k, j, m) for k, sc in enumerate(result.scales) for j, s in enumerate(sc.symmetries)
+             for m, f in enumerate(s.maps)]
+    return [(k, j, m) for _, k, j, m in sorted(found, key=lambda t: (-t[0], t[1:]))[:most]]
+
+
+def _hues(points: np.ndarray, where: np.ndarray) -> np.ndarray:
+    """A colour per point: its coordinates along the principal directions of ``points[where]`` as red,
+    green (and blue), so a map that mirrors the domain changes the colours (a mirror across the
+    smallest direction turns blue into yellow)."""
+    P = np.asarray(points, np.float64)
+    c = P[where].mean(axis=0)
+    _, _, vt = np.linalg.svd(P[where] - c, full_matrices=False)
+    q = (P - c) @ vt.T
+    lo, hi = q[where].min(axis=0), q[where].max(axis=0)
+    rgb = 0.1 + 0.85 * np.clip((q - lo) / np.maximum(hi - lo, 1e-12), 0, 1)
+    return rgb if rgb.shape[1] == 3 else np.c_[rgb, np.full(len(rgb), 0.5)]
+
+
+def _maps(shape, result, labels, folder: Path, up: str = "z", most: int = 6) -> Path | None:
+    """The self-maps that carry the most samples: the domain coloured by position (left) and each
+    point coloured by where the map sends it (right, the colours pulled back along the map), and
+    corresponding samples joined by lines (at most 40 per map)."""
+    from ..outputs.transfer import dense_map
+    from ..symmetries.maps import spread_indices
+
+    chosen = _best_maps(result, most)
+    if not chosen:
+        return None
+    plt = _matplotlib()
+    X = np.asarray(result.samples.positions, np.float64)
+    aspect = 1.0 if shape.kind == "mesh" else np.ptp(X[:, 1]) / max(np.ptp(X[:, 0]), 1e-12)
+    fig, axes = plt.subplots(len(chosen), 2, figsize=(8, (4 * aspect + 0.5) * len(chosen)), squeeze=False)
+    if shape.kind == "mesh":
+        pv, poly = _mesh_plotter(shape, None)
+        first = view_directions(up)[:1]
+        V = np.asarray(shape.vertices, np.float64)
+    for row, (k, j, m) in zip(axes, chosen):
+        f = result.scales[k].symmetries[j].maps[m]
+        if shape.kind == "mesh":
+            image = dense_map(result, labels, f)
+            hue = _hues(V, image >= 0)
+            for ax, col in zip(row, (hue, hue[np.maximum(image, 0)])):
+                rgb = np.where((image >= 0)[:, None], col, 0.85)
+                face = (rgb[np.asarray(shape.faces)].mean(axis=1) * 255).astype(np.uint8)
+                ax.imshow(_mesh_views(pv, poly, face, first, (320, 320))[0], interpolation="nearest")
+        else:
+            hue = _hues(X, f.source)
+            for ax, col in zip(row, (hue[f.source], hue[f.source])):
+                pts = f.source if ax is row[0] else f.target
+                ax.scatter(X[:, 0], X[:, 1], s=3, color="0.85")
+                ax.scatter(X[pts, 0], X[pts, 1], s=9, c=col)
+                ax.set_aspect("equal")
+                if shape.pixel_count is not None:
+                    ax.invert_yaxis()
+            pick = spread_indices(X[f.source], 40)
+            for a, b in zip(f.source[pick], f.target[pick]):
+                row[1].plot(*np.c_[X[a], X[b]], color="0.3", lw=0.5)
+        for ax in row:
+            ax.set_axis_off()
+        row[0].set_title(f"scale {k}, symmetry {j}, map {m}: {len(f.source)} samples", fontsize=8)
+        row[1].set_title(f"carried by the map (distortion {f.distortion_mean:.3f} L_X)", fontsize=8)
+    return _save(fig, folder / "maps.png", plt)
+
+
 def render_figures(shape, result, folder, labels=None, *, up: str = "z") -> list[Path]:
     """Write the figures of a run into ``folder`` (created); returns their paths.
 
     ``scale_KK.png`` per scale, ``overview.png`` (all scales, largest
     first), ``pairs.png`` (symmetric pairs coloured by scale cluster) and
-    ``profiles.png`` (a few IDPs of each scale). ``labels``: the run's
+    ``profiles.png`` (a few IDPs of each scale), ``maps.png`` (the
+    self-maps that carry the most samples, the colours of the domain
+    carried along each). ``labels``: the run's
     :class:`~intrinsym.outputs.ShapeLabels` (computed when not given).
     ``up``: meshes, the axis that points up in the views (:func:`view_directions`).
     """
@@ -306,4 +374,7 @@ def render_figures(shape, result, folder, labels=None, *, up: str = "z") -> list
     paths.append(_overview(shape, labels, result, folder, up))
     paths.append(_pairs(shape, result, folder, up))
     paths.append(_profiles(result, folder))
+    maps = _maps(shape, result, labels, folder, up)
+    if maps is not None:
+        paths.append(maps)
     return paths

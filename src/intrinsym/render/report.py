@@ -71,6 +71,9 @@ def _summary(shape, result) -> str:
 
     scales = [(k, f"{sc.scale:.4g}", len(sc.pairs), len(sc.points), symmetries(sc))
               for k, sc in enumerate(result.scales)]
+    maps = [(k, j, m, len(f.source), f"{f.coverage:.2f}", f"{f.distortion_mean:.4f}", f"{f.distortion_p90:.4f}",
+             f"{f.involution_error:.4f}") for k, sc in enumerate(result.scales) for j, sym in enumerate(sc.symmetries)
+            for m, f in enumerate(sym.maps)]
     timings = [(name, f"{value:.2f}") for name, value in result.timings.items()]
     params = [(name, json.dumps(value)) for name, value in sorted(result.parameters.items())]
     return (f"<p><b>{html.escape(str(d.get('kind')))}</b> {html.escape(str(d.get('source')))}: "
@@ -78,6 +81,11 @@ def _summary(shape, result) -> str:
             f"{result.voting.kept} voted sets, {len(result.scales)} scales (largest first).</p>"
             + _table(scales, ["scale", "value (median pair width)", "pairs", "samples",
                              "symmetries (samples each)"])
+            + "<h2>Self-maps</h2><p>Which sample goes where: each non-void symmetry's maps (one per "
+              "reflection or transposition of parts), scored by intrinsic distances alone (in units of L_X; "
+              "<code>maps.png</code> shows the colours each carries).</p>"
+            + _table(maps, ["scale", "symmetry", "map", "samples mapped", "share of the domain",
+                            "distortion (mean)", "distortion (p90)", "involution error"])
             + "<h2>Time per stage (s)</h2>" + _table(timings, ["stage", "seconds"])
             + "<details><summary>Parameters</summary>" + _table(params, ["name", "value"]) + "</details>")
 
