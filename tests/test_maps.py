@@ -81,9 +81,28 @@ def test_a_map_of_one_part_of_three_copies_does_not_reach_the_third():
     pairs = _pairs_of(row_mirror, np.arange(0, m, 2))  # copy 1's points with their images in copy 3
     h = np.sqrt(3 * 0.64 / len(P))
     domain = np.r_[np.arange(m), np.arange(2 * m, 3 * m)]
-    f = symmetry_maps(D, pairs, domain, np.arange(len(P)), eps_d=0.03, tol=0.5 * h, h=h)[0]
+    f = symmetry_maps(D, pairs, domain, np.arange(len(P)), eps_d=0.03, tol=0.5 * h, h=h, reach="domain")[0]
     assert np.mean(f.target == row_mirror[f.source]) >= 0.95 and f.coverage >= 0.95
     assert not np.isin(f.source, np.arange(m, 2 * m)).any()  # the middle copy is not in the domain
+
+
+def test_a_map_grows_beyond_its_domain_as_far_as_the_isometry_goes():
+    P, D, mirror, _, h = _mirror_grid(14, 10)
+    low = np.flatnonzero(P[:, 1] < 0.4)  # the symmetry was found on the lower part only
+    rng = np.random.default_rng(4)
+    pairs = _pairs_of(mirror, rng.choice(low[P[low, 0] > 0], 20, replace=False))
+    kw = dict(eps_d=0.03, tol=0.5 * h, h=h)
+    inside = symmetry_maps(D, pairs, low, low, reach="domain", **kw)[0]
+    whole = symmetry_maps(D, pairs, low, low, reach="shape", **kw)[0]
+    assert np.isin(inside.source, low).all() and inside.reach < 0.45
+    assert whole.reach >= 0.95 and np.mean(whole.target == mirror[whole.source]) >= 0.97
+    assert whole.coverage == pytest.approx(inside.coverage, abs=0.05)
+    # a second rectangle beside it, whose mirror image is not a mirror of the first: no growth into it
+    Q = np.r_[P, P * [0.5, 1] + [3.0, 0]]
+    DQ = cdist(Q, Q)
+    DQ[:len(P), len(P):] = DQ[len(P):, :len(P)] = 50.0  # far apart, joined far away
+    f = symmetry_maps(DQ, pairs, low, low, reach="shape", **kw)[0]
+    assert f.reach <= 0.5 + 0.01 and np.isin(f.source, np.arange(len(P))).all()
 
 
 def test_distortion_and_involution_error_by_hand():
@@ -154,7 +173,9 @@ def test_the_figure_mirror_is_one_symmetry_best_map(figure):
         for s in sc.symmetries:
             assert (not s.maps) if s.void else True
             for g in s.maps:
-                assert np.isin(g.source, s.samples).all() and np.isin(g.target, sc.points).all()
+                # the domain's share of the rows, and rows beyond it only where the map reaches further
+                assert g.coverage == pytest.approx(np.isin(g.source, s.samples).sum() / len(s.samples))
+                assert g.reach == pytest.approx(len(g.source) / len(res.samples)) and g.reach >= 0
                 assert len(np.unique(g.source)) == len(g.source)
 
 

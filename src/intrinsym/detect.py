@@ -141,6 +141,7 @@ DEFAULTS = dict(
     map_anchors=32,
     max_maps=4,
     map_min_coverage=0.2,
+    map_reach="shape",  # each map also beyond its domain, where it stays consistent ("domain": not)
     max_rounds=20000,
 )
 
@@ -227,6 +228,8 @@ def _check_parameters(p: dict) -> None:
             raise InputError(f"{name} must be a positive integer, got {p[name]!r}")
     if p["voting_scheme"] not in ("two-pair", "one-pair"):
         raise InputError(f"voting_scheme must be 'two-pair' or 'one-pair', got {p['voting_scheme']!r}")
+    if p["map_reach"] not in ("shape", "domain"):
+        raise InputError(f"map_reach must be 'shape' or 'domain', got {p['map_reach']!r}")
     if p["profile"] not in ("idp", "mean-width", "width"):
         raise InputError(f"profile must be 'idp', 'mean-width' or 'width', got {p['profile']!r}")
     if p["ssm_affinity"] not in ("local", "local-sets", "global"):
@@ -414,12 +417,16 @@ def scales_and_symmetries(D, positions, voting, p, gen, timings, h):
     timings["scm"] = time.perf_counter() - t
     if p["self_maps"]:
         t = time.perf_counter()
-        scales = [_with_maps(D, sc, p, L, h) for sc in scales]
+        from .symmetries.maps import neighbours
+
+        known = []  # maps extended beyond their domains so far: an isometry found again is extended once
+        nbr = neighbours(D) if p["map_reach"] == "shape" else None
+        scales = [_with_maps(D, sc, p, L, h, known, nbr) for sc in scales]
         timings["maps"] = time.perf_counter() - t
     return profiles, scale_labels, tuple(scales)
 
 
-def _with_maps(D, scale, p, L, h):
+def _with_maps(D, scale, p, L, h, known=None, nbr=None):
     """The scale with a self-map for each non-void symmetry (symmetries/maps.py)."""
     from dataclasses import replace
 
@@ -436,7 +443,7 @@ def _with_maps(D, scale, p, L, h):
         pairs = scale.pairs[in_dom[scale.pairs[:, 0]] | in_dom[scale.pairs[:, 1]]]
         maps = symmetry_maps(D, pairs, sym.samples, scale.points, eps_d=p["eps_d"], tol=p["tol"] * h, h=h, L=L,
                              agreement=p["map_agreement"], n_anchors=p["map_anchors"], max_maps=p["max_maps"],
-                             min_coverage=p["map_min_coverage"])
+                             min_coverage=p["map_min_coverage"], reach=p["map_reach"], known=known, nbr=nbr)
         syms.append(replace(sym, maps=maps))
     return replace(scale, symmetries=tuple(syms))
 

@@ -83,7 +83,7 @@ def _maps_of(s: dict) -> tuple:
         q = {key: float("nan") if v is None else float(v) for key, v in q.items()}
         out.append(SelfMap(source=rows[sel, 0], target=rows[sel, 1], confidence=conf[sel], voted=voted[sel],
                            distortion_mean=q["mean"], distortion_p90=q["p90"], involution_error=q["involution"],
-                           coverage=q["coverage"]))
+                           coverage=q["coverage"], reach=q.get("reach", float("nan"))))
     return tuple(out)
 
 

@@ -32,7 +32,16 @@ in its domain, are pieces of such involutions. Here they become maps:
    kept when they map ``min_coverage`` of the domain and do not repeat a map
    already kept (half of their common sources' images within 2 h), up to
    ``max_maps``, ordered by the share of the domain they map.
-4. **Quality, from intrinsic distances alone.** Each correspondence's
+4. **Beyond the domain** (``reach="shape"``, the default). The domain is
+   where the scale's clustering put the symmetry; the isometry may go
+   further (TOSCA centaur0: the torso's mirror is the whole body's). Each
+   map is grown along the shape, wave after wave over each sample's nearest
+   samples (:func:`neighbours`): an unmapped sample next to the map gets the
+   image near its mapped neighbour's image that keeps its distances to the
+   anchors, kept with confidence, then checked once more against anchors
+   spread over the grown map. A map repeating one already grown (of another
+   symmetry) takes that one's rows beyond its domain instead.
+5. **Quality, from intrinsic distances alone.** Each correspondence's
    confidence is the share of the anchors it satisfies (1) with; a map's
    distortion is |d(x, y) - d(f(x), f(y))| / L_X over pairs of its sources
    (mean and 90th percentile), its involution error the mean
@@ -69,6 +78,8 @@ class SelfMap:
     involution_error : mean d(f(f(x)), x) / L_X over the sources whose image is
         a source too (NaN when none is).
     coverage : share of the domain's samples mapped with confidence >= 1/2.
+    reach : share of all the shape's samples mapped: a map goes beyond its
+        symmetry's domain where the isometry does (``reach="shape"``).
     """
 
     source: np.ndarray
@@ -79,6 +90,7 @@ class SelfMap:
     distortion_p90: float
     involution_error: float
     coverage: float
+    reach: float = float("nan")
 
     def image(self, n: int) -> np.ndarray:
         """(n,) int64: each sample's image, -1 where the map does not reach."""
@@ -89,7 +101,7 @@ class SelfMap:
     def quality(self) -> dict:
         """The map's scores as plain numbers (result.json's ``map_distortion`` entries)."""
         return {"mean": self.distortion_mean, "p90": self.distortion_p90, "involution": self.involution_error,
-                "coverage": self.coverage}
+                "coverage": self.coverage, "reach": self.reach}
 
 
 def consistent_involutions(D: np.ndarray, pairs: np.ndarray, *, eps_d: float, tol: float, agreement: float = 0.9,
@@ -169,47 +181,81 @@ def _cost(xa, xb, ya, yb, eps, tol):
     return c / len(xa), ok
 
 
+@njit(cache=True, inline="always")
+def _shell_best(D, y0, r, xa, xb, ys, A, B, eps, tol):
+    """Among the candidates ``ys`` that pass the first equation of (1) with x's known pair
+    (|d(x, s) - d(y, f(s))| within tolerance, ``r`` = d(x, s), ``y0`` = f(s)), the one of least
+    cost against the anchors, and its agreement count (-1, 0 when none passes). The cost's sum is
+    given up as soon as it passes the best one's: the same argmin, fewer reads."""
+    row = D[y0]
+    b_sum = np.inf
+    b_y = -1
+    for c in range(len(ys)):
+        y = ys[c]
+        d = row[y]
+        if abs(d - r) >= eps * max(d, r) + tol:
+            continue
+        ry = D[y]
+        total = 0.0
+        for k in range(len(A)):
+            total += abs(xa[k] - ry[B[k]]) / (eps * max(xa[k], ry[B[k]]) + tol)
+            if total >= b_sum:
+                break
+        if total < b_sum:
+            b_sum = total
+            b_y = y
+    if b_y < 0:
+        return -1, 0
+    ry = D[b_y]
+    return b_y, _cost(xa, xb, ry[A], ry[B], eps, tol)[1]
+
+
 @njit(cache=True, parallel=True)
-def _extend(D, xs, src, tgt, A, B, cand, CA, CB, eps, tol):
+def _extend(D, xs, src, tgt, A, B, cand, eps, tol):
     """Each x's best image among ``cand`` and that image's agreement count with the anchors a_k -> b_k.
 
     Only the y that pass the first equation of (1) with the map's pair
-    nearest to x (s -> t: |d(x, s) - d(y, t)| within tolerance) are tried in
-    full: a shell around t instead of every candidate. ``CA``, ``CB`` are the
-    candidates' distances to the anchors and their images.
+    nearest to x (s -> t) are tried in full: a shell around t instead of
+    every candidate. Where none does, the image is t, with no agreement.
     """
     m = len(xs)
-    K = len(A)
     best = np.empty(m, np.int64)
     agree = np.zeros(m, np.int64)
     for q in prange(m):
-        x = xs[q]
-        rx = D[x]
+        rx = D[xs[q]]
         s_best = 0
         r = np.inf
         for k in range(len(src)):
             if rx[src[k]] < r:
                 r = rx[src[k]]
                 s_best = k
-        y0 = tgt[s_best]
-        xa = np.empty(K)
-        xb = np.empty(K)
-        for k in range(K):
-            xa[k] = rx[A[k]]
-            xb[k] = rx[B[k]]
-        row = D[y0]
-        b_cost = np.inf
-        b_y = y0
-        for c in range(len(cand)):
-            d = row[cand[c]]
-            if abs(d - r) >= eps * max(d, r) + tol:
-                continue
-            cost, ok = _cost(xa, xb, CA[c], CB[c], eps, tol)
-            if cost < b_cost:
-                b_cost = cost
-                b_y = cand[c]
-                agree[q] = ok
-        best[q] = b_y
+        y, ok = _shell_best(D, tgt[s_best], r, rx[A], rx[B], cand, A, B, eps, tol)
+        best[q] = tgt[s_best] if y < 0 else y
+        agree[q] = ok
+    return best, agree
+
+
+@njit(cache=True, parallel=True)
+def _grow(D, xs, nbr, image, A, B, eps, tol):
+    """One wave of growing a map along the shape: each x's image near where its nearest mapped
+    neighbour s goes (among f(s) and its neighbours, by :func:`_shell_best`), and that image's
+    agreement count with the anchors a_k -> b_k (-1, 0 where none is found)."""
+    m = len(xs)
+    best = np.full(m, -1, np.int64)
+    agree = np.zeros(m, np.int64)
+    ys = np.empty(nbr.shape[1] + 1, np.int64)
+    for q in prange(m):
+        x = xs[q]
+        rx = D[x]
+        for k in range(nbr.shape[1]):  # nearest first
+            s = nbr[x, k]
+            if image[s] >= 0:
+                y0 = image[s]
+                ys_q = ys.copy()
+                ys_q[0] = y0
+                ys_q[1:] = nbr[y0]
+                best[q], agree[q] = _shell_best(D, y0, rx[s], rx[A], rx[B], ys_q, A, B, eps, tol)
+                break
     return best, agree
 
 
@@ -231,13 +277,10 @@ class _Anchors:
         self.A = spread(D, src, k)
         self.B = tgt[[pos[int(a)] for a in self.A]]
         self.cand = cand
-        # rows of D, then their columns: contiguous reads (D[np.ix_(cand, A)] gathers across rows)
-        self.CA = np.ascontiguousarray(D[self.A][:, cand].T)
-        self.CB = np.ascontiguousarray(D[self.B][:, cand].T)
 
     def extend(self, xs, eps, tol):
-        return _extend(self.D, np.ascontiguousarray(xs, np.int64), self.src, self.tgt, self.A, self.B, self.cand,
-                       self.CA, self.CB, eps, tol)
+        return _extend(self.D, np.ascontiguousarray(xs, np.int64), self.src, self.tgt, self.A, self.B,
+                       np.ascontiguousarray(self.cand, np.int64), eps, tol)
 
     def agreement(self, xs, ys, eps, tol):
         return _agreement(self.D, np.ascontiguousarray(xs, np.int64), np.ascontiguousarray(ys, np.int64), self.A,
@@ -271,7 +314,8 @@ def involution_error(D: np.ndarray, source: np.ndarray, target: np.ndarray, L: f
 def symmetry_maps(D: np.ndarray, pairs: np.ndarray, domain: np.ndarray, candidates: np.ndarray, *, eps_d: float,
                   tol: float, h: float, L: float | None = None, agreement: float = 0.9, n_anchors: int = 32,
                   max_maps: int = 4, min_coverage: float = 0.2, min_confidence: float = 0.5,
-                  n_probe: int = 200) -> tuple[SelfMap, ...]:
+                  n_probe: int = 200, reach: str = "shape", known: list | None = None,
+                  nbr: np.ndarray | None = None) -> tuple[SelfMap, ...]:
     """The self-maps of one symmetry (see the module's text), best first.
 
     Parameters
@@ -291,7 +335,19 @@ def symmetry_maps(D: np.ndarray, pairs: np.ndarray, domain: np.ndarray, candidat
     min_confidence : a correspondence is kept when it satisfies (1) with at
         least this share of the anchors.
     n_probe : spread domain samples on which the cores are compared first.
+    reach : ``"shape"``: each map is also extended beyond the domain, to
+        every sample of the shape it maps with confidence (tried on
+        ``n_probe`` spread samples first, and only when a tenth of them are
+        mapped); ``"domain"``: the domain only.
+    known : (map, its image array) of the maps found before (of other
+        symmetries), extended beyond their domains; a map that repeats one of
+        them on its domain takes that one's rows beyond it instead of
+        extending again (one isometry, found at several scales, is extended
+        once). New maps are appended to it.
+    nbr : :func:`neighbours` of ``D`` (computed when needed and not given).
     """
+    if reach not in ("shape", "domain"):
+        raise ValueError(f"reach must be 'shape' or 'domain', got {reach!r}")
     domain = np.unique(np.asarray(domain, np.int64))
     candidates = np.unique(np.asarray(candidates, np.int64))
     pairs = np.asarray(pairs, np.int64).reshape(-1, 2)
@@ -319,17 +375,33 @@ def symmetry_maps(D: np.ndarray, pairs: np.ndarray, domain: np.ndarray, candidat
     for _, src, tgt, anchors, p_src, p_tgt in found:
         if len(maps) >= max_maps:
             break
-        f = _full_map(D, domain, in_dom, src, tgt, anchors, p_src, p_tgt, eps, tol, L, min_confidence)
-        if f.coverage >= min_coverage and not any(_repeats(D, f, g, 2.0 * h) for g in maps):
+        rows = _domain_rows(D, domain, in_dom, src, tgt, anchors, p_src, p_tgt, eps, tol, min_confidence)
+        coverage = len(rows[0]) / len(domain)
+        if coverage < min_coverage:
+            continue
+        if reach == "shape":
+            same = next((g for g, g_img in (known or []) if _repeats_image(D, rows[0], rows[1], g_img, len(g.source),
+                                                                             2.0 * h, same=0.8)), None)
+            if same is not None:
+                rows = _merged(rows, _rows_of(same))
+            else:
+                if nbr is None:
+                    nbr = neighbours(D)
+                rows = _beyond(D, rows, n_anchors, eps, tol, min_confidence, nbr)
+        f = _self_map(D, *rows, in_dom, L)
+        if not any(_repeats(D, f, g, 2.0 * h) for g in maps):
             maps.append(f)
+            if known is not None and reach == "shape":
+                known.append((f, f.image(len(D))))
     maps.sort(key=lambda f: -f.coverage)
     return tuple(maps)
 
 
-def _full_map(D, domain, in_dom, src, tgt, anchors, p_src, p_tgt, eps, tol, L, min_confidence) -> SelfMap:
+def _domain_rows(D, domain, in_dom, src, tgt, anchors, p_src, p_tgt, eps, tol, min_confidence):
     """A core extended to every domain sample, from anchors spread over the core and the probes it maps
     (the core's own anchors may all lie on one limb; the probes reach the whole domain, and make each
-    sample's nearest known pair near, so its shell thin), with its scores."""
+    sample's nearest known pair near, so its shell thin): (source, target, confidence, voted) of the
+    rows kept, sorted by source."""
     if len(p_src):
         # both directions of the probes' correspondences, as for the core's pairs (a probe's
         # image may be a core sample or another probe: keep each sample's first correspondence)
@@ -341,16 +413,99 @@ def _full_map(D, domain, in_dom, src, tgt, anchors, p_src, p_tgt, eps, tol, L, m
     todo = domain[~np.isin(domain, s_rows)]
     ext, ext_ok = anchors.extend(todo, eps, tol)
     own_ok = anchors.agreement(s_rows, t_rows, eps, tol)
-    source, target = np.r_[s_rows, todo], np.r_[t_rows, ext]
-    conf = np.r_[own_ok, ext_ok] / len(anchors.A)
-    voted = np.r_[np.ones(len(s_rows), bool), np.zeros(len(todo), bool)]
+    return _kept(np.r_[s_rows, todo], np.r_[t_rows, ext], np.r_[own_ok, ext_ok] / len(anchors.A),
+                 np.r_[np.ones(len(s_rows), bool), np.zeros(len(todo), bool)], min_confidence)
+
+
+def _kept(source, target, conf, voted, min_confidence):
     good = conf >= min_confidence
     order = np.argsort(source[good], kind="stable")
-    source, target, conf, voted = (a[good][order] for a in (source, target, conf, voted))
-    mean, p90 = map_distortion(D, source, target, L)
+    return tuple(a[good][order] for a in (source, target, conf, voted))
+
+
+def neighbours(D: np.ndarray, k: int = 32) -> np.ndarray:
+    """(n, k) each sample's ``k`` nearest other samples, nearest first (the map's growth follows them)."""
+    k = min(k, len(D) - 1)
+    idx = np.argpartition(D, k, axis=1)[:, :k + 1]
+    order = np.argsort(np.take_along_axis(D, idx, axis=1), axis=1, kind="stable")
+    idx = np.take_along_axis(idx, order, axis=1)
+    # drop each sample itself (first, at distance 0, unless a duplicate ties with it)
+    own = idx == np.arange(len(D))[:, None]
+    return np.array([row[~o][:k] for row, o in zip(idx, own)], np.int64)
+
+
+def _beyond(D, rows, n_anchors, eps, tol, min_confidence, nbr, max_waves=200):
+    """The rows grown beyond themselves along the shape: wave after wave, each unmapped sample next
+    to the map gets the image near its mapped neighbour's that keeps its distances to the anchors,
+    kept with confidence; a sample is tried again only after a new neighbour was mapped."""
+    source, target, conf, voted = rows
+    if len(source) < 3:
+        return rows
+    anchors = _Anchors(D, source, target, n_anchors, np.zeros(0, np.int64))
+    need = int(np.ceil(min_confidence * len(anchors.A)))
+    image = np.full(len(D), -1, np.int64)
+    image[source] = target
+    tried = np.zeros(len(D), bool)
+    fresh = np.zeros(len(D), bool)
+    fresh[source] = True
+    add_s, add_t, add_c = [], [], []
+    for _ in range(max_waves):
+        # unmapped samples with a neighbour mapped since they were last tried
+        front = np.flatnonzero((image < 0) & fresh[nbr].any(axis=1))
+        if len(front) == 0:
+            break
+        fresh[:] = False
+        y, ok = _grow(D, front, nbr, image, anchors.A, anchors.B, eps, tol)
+        good = (y >= 0) & (ok >= need)
+        tried[front] = True
+        if not good.any():
+            break
+        image[front[good]] = y[good]
+        fresh[front[good]] = True
+        add_s.append(front[good])
+        add_t.append(y[good])
+        add_c.append(ok[good] / len(anchors.A))
+    if not add_s:
+        return rows
+    s_, t_ = np.concatenate(add_s), np.concatenate(add_t)
+    # checked once more against anchors spread over the whole grown map: a wave that drifted
+    # agrees with the domain's anchors (half of them) but not with the far side of the map
+    grown = _merged(rows, (s_, t_, np.concatenate(add_c), np.zeros(len(s_), bool)))
+    check = _Anchors(D, grown[0], grown[1], n_anchors, np.zeros(0, np.int64))
+    ok = check.agreement(s_, t_, eps, tol)
+    keep = ok >= min_confidence * len(check.A)
+    return _merged(rows, (s_[keep], t_[keep], ok[keep] / len(check.A), np.zeros(int(keep.sum()), bool)))
+
+
+def _rows_of(f):
+    return f.source, f.target, f.confidence, np.zeros(len(f.source), bool)
+
+
+def _merged(rows, more):
+    """``rows`` and the rows of ``more`` whose sources ``rows`` does not have, sorted by source."""
+    new = ~np.isin(more[0], rows[0])
+    merged = tuple(np.r_[a, b[new]] for a, b in zip(rows, more))
+    order = np.argsort(merged[0], kind="stable")
+    return tuple(a[order] for a in merged)
+
+
+def _self_map(D, source, target, conf, voted, in_dom, L, scores: bool = True) -> SelfMap:
+    """The SelfMap of kept rows, with its scores (without them, NaN: only its rows are needed)."""
+    mean, p90 = map_distortion(D, source, target, L) if scores else (float("nan"), float("nan"))
+    n_dom = int(in_dom.sum())
     return SelfMap(source=source, target=target, confidence=conf, voted=voted, distortion_mean=mean,
-                   distortion_p90=p90, involution_error=involution_error(D, source, target, L),
-                   coverage=float(len(source) / len(domain)))
+                   distortion_p90=p90,
+                   involution_error=involution_error(D, source, target, L) if scores else float("nan"),
+                   coverage=float(in_dom[source].sum() / n_dom), reach=float(len(source) / len(D)))
+
+
+def _repeats_image(D, source, target, g_image, g_len, radius, same) -> bool:
+    """:func:`_repeats` of rows (source -> target) against a map given by its image array."""
+    other = g_image[source]
+    common = other >= 0
+    if common.sum() < 0.5 * min(len(source), g_len) or not common.any():
+        return False
+    return bool(np.mean(D[target[common], other[common]] <= radius) >= same)
 
 
 def _repeats(D, f, g, radius, same=0.5) -> bool:
