@@ -16,19 +16,20 @@ in its domain, are pieces of such involutions. Here they become maps:
    copies gets up to one per transposition (several maps, each an involution
    on its own part of the domain: the representation of a symmetry of more
    than two parts).
-2. **Extension.** Every domain sample gets the image that best keeps its
-   distances to the map's anchors (up to ``n_anchors`` correspondences spread
-   over the core by farthest point), the criterion (1) idea applied to a
-   point: y = argmin_y mean_a |d(x, a) - d(y, f(a))| / (eps_d max + tol),
-   among the y that pass the first equation of (1) with the core pair nearest
-   to x (a shell, not every sample). A correspondence is kept when it
-   satisfies (1) with at least ``min_confidence`` of the anchors. Then once
-   more with anchors spread over the whole extended map: a core found on one
-   limb has all its anchors there, and far samples are checked against
-   little. So a map of copy 1 <-> copy 3 finds no image for copy 2 and leaves
-   it out, and a limb's fold maps little more than the limb.
+2. **Extension.** A sample gets the image that best keeps its distances to
+   the map's anchors (up to ``n_anchors`` correspondences spread by farthest
+   point), the criterion (1) idea applied to a point:
+   y = argmin_y mean_a |d(x, a) - d(y, f(a))| / (eps_d max + tol), among the
+   y that pass the first equation of (1) with a known pair next to x (a
+   shell, not every sample). A correspondence is kept when it satisfies (1)
+   with at least ``min_confidence`` of the anchors. The anchors are spread
+   over the core and the probes it maps (3), not over the core alone: a core
+   found on one limb has all its anchors there, and far samples would be
+   checked against little. So a map of copy 1 <-> copy 3 finds no image for
+   copy 2 and leaves it out, and a limb's fold maps little more than the limb.
 3. **Choice.** The cores are compared on ``n_probe`` spread domain samples
-   first (the share mapped with confidence); the best are extended in full,
+   first (the share mapped with confidence); the best are grown over the
+   domain from their pairs and those probes (as in 4, within the domain),
    kept when they map ``min_coverage`` of the domain and do not repeat a map
    already kept (half of their common sources' images within 2 h), up to
    ``max_maps``, ordered by the share of the domain they map.
@@ -335,10 +336,9 @@ def symmetry_maps(D: np.ndarray, pairs: np.ndarray, domain: np.ndarray, candidat
     min_confidence : a correspondence is kept when it satisfies (1) with at
         least this share of the anchors.
     n_probe : spread domain samples on which the cores are compared first.
-    reach : ``"shape"``: each map is also extended beyond the domain, to
-        every sample of the shape it maps with confidence (tried on
-        ``n_probe`` spread samples first, and only when a tenth of them are
-        mapped); ``"domain"``: the domain only.
+    reach : ``"shape"``: each map is also grown beyond the domain, to every
+        sample of the shape it reaches with confidence; ``"domain"``: the
+        domain only.
     known : (map, its image array) of the maps found before (of other
         symmetries), extended beyond their domains; a map that repeats one of
         them on its domain takes that one's rows beyond it instead of
@@ -369,13 +369,15 @@ def symmetry_maps(D: np.ndarray, pairs: np.ndarray, domain: np.ndarray, candidat
         good = ok >= min_confidence * len(anchors.A)
         share = float(np.mean(good))
         if share >= min_coverage:
-            found.append((share, src, tgt, anchors, probe[good], img[good]))
+            found.append((share, src, tgt, anchors, probe[good], img[good], ok[good] / len(anchors.A)))
     found.sort(key=lambda f: -f[0])
     maps = []
-    for _, src, tgt, anchors, p_src, p_tgt in found:
+    if nbr is None and found:
+        nbr = neighbours(D)
+    for _, src, tgt, anchors, p_src, p_tgt, p_ok in found:
         if len(maps) >= max_maps:
             break
-        rows = _domain_rows(D, domain, in_dom, src, tgt, anchors, p_src, p_tgt, eps, tol, min_confidence)
+        rows = _domain_rows(D, in_dom, src, tgt, anchors, p_src, p_tgt, p_ok, eps, tol, min_confidence, nbr)
         coverage = len(rows[0]) / len(domain)
         if coverage < min_coverage:
             continue
@@ -385,9 +387,7 @@ def symmetry_maps(D: np.ndarray, pairs: np.ndarray, domain: np.ndarray, candidat
             if same is not None:
                 rows = _merged(rows, _rows_of(same))
             else:
-                if nbr is None:
-                    nbr = neighbours(D)
-                rows = _beyond(D, rows, n_anchors, eps, tol, min_confidence, nbr)
+                rows = _grown(D, rows, None, np.ones(len(D), bool), nbr, eps, tol, min_confidence, n_anchors)
         f = _self_map(D, *rows, in_dom, L)
         if not any(_repeats(D, f, g, 2.0 * h) for g in maps):
             maps.append(f)
@@ -397,11 +397,10 @@ def symmetry_maps(D: np.ndarray, pairs: np.ndarray, domain: np.ndarray, candidat
     return tuple(maps)
 
 
-def _domain_rows(D, domain, in_dom, src, tgt, anchors, p_src, p_tgt, eps, tol, min_confidence):
-    """A core extended to every domain sample, from anchors spread over the core and the probes it maps
-    (the core's own anchors may all lie on one limb; the probes reach the whole domain, and make each
-    sample's nearest known pair near, so its shell thin): (source, target, confidence, voted) of the
-    rows kept, sorted by source."""
+def _domain_rows(D, in_dom, src, tgt, anchors, p_src, p_tgt, p_ok, eps, tol, min_confidence, nbr):
+    """A core grown over its domain from its voted pairs and the probes it maps, with anchors spread over
+    both (the core's own anchors may all lie on one limb; the probes reach the whole domain):
+    (source, target, confidence, voted) of the rows kept, sorted by source."""
     if len(p_src):
         # both directions of the probes' correspondences, as for the core's pairs (a probe's
         # image may be a core sample or another probe: keep each sample's first correspondence)
@@ -410,11 +409,10 @@ def _domain_rows(D, domain, in_dom, src, tgt, anchors, p_src, p_tgt, eps, tol, m
         anchors = _Anchors(D, both_s[np.sort(first)], both_t[np.sort(first)], len(anchors.A), anchors.cand)
     keep = in_dom[src]
     s_rows, t_rows = src[keep], tgt[keep]
-    todo = domain[~np.isin(domain, s_rows)]
-    ext, ext_ok = anchors.extend(todo, eps, tol)
     own_ok = anchors.agreement(s_rows, t_rows, eps, tol)
-    return _kept(np.r_[s_rows, todo], np.r_[t_rows, ext], np.r_[own_ok, ext_ok] / len(anchors.A),
-                 np.r_[np.ones(len(s_rows), bool), np.zeros(len(todo), bool)], min_confidence)
+    voted = _kept(s_rows, t_rows, own_ok / len(anchors.A), np.ones(len(s_rows), bool), min_confidence)
+    probes = _kept(p_src, p_tgt, p_ok, np.zeros(len(p_src), bool), min_confidence)
+    return _grown(D, _merged(voted, probes), anchors, in_dom, nbr, eps, tol, min_confidence)
 
 
 def _kept(source, target, conf, voted, min_confidence):
@@ -434,44 +432,43 @@ def neighbours(D: np.ndarray, k: int = 32) -> np.ndarray:
     return np.array([row[~o][:k] for row, o in zip(idx, own)], np.int64)
 
 
-def _beyond(D, rows, n_anchors, eps, tol, min_confidence, nbr, max_waves=200):
-    """The rows grown beyond themselves along the shape: wave after wave, each unmapped sample next
-    to the map gets the image near its mapped neighbour's that keeps its distances to the anchors,
-    kept with confidence; a sample is tried again only after a new neighbour was mapped."""
-    source, target, conf, voted = rows
+def _grown(D, rows, anchors, allowed, nbr, eps, tol, min_confidence, n_anchors=32, max_waves=200):
+    """The rows grown along the shape over the ``allowed`` samples: wave after wave, each unmapped
+    sample next to the map gets the image near its mapped neighbour's image that keeps its distances
+    to the ``anchors`` (None: spread over the rows), kept with confidence; a sample is tried again
+    only once a new neighbour of it is mapped. Then every grown row is checked once more against
+    anchors spread over the whole grown map: a wave that drifted agrees with half of the first
+    anchors but not with the far side of the map."""
+    source, target = rows[0], rows[1]
     if len(source) < 3:
         return rows
-    anchors = _Anchors(D, source, target, n_anchors, np.zeros(0, np.int64))
+    if anchors is None:
+        anchors = _Anchors(D, source, target, n_anchors, np.zeros(0, np.int64))
     need = int(np.ceil(min_confidence * len(anchors.A)))
     image = np.full(len(D), -1, np.int64)
     image[source] = target
-    tried = np.zeros(len(D), bool)
     fresh = np.zeros(len(D), bool)
     fresh[source] = True
-    add_s, add_t, add_c = [], [], []
+    add_s, add_t = [], []
     for _ in range(max_waves):
-        # unmapped samples with a neighbour mapped since they were last tried
-        front = np.flatnonzero((image < 0) & fresh[nbr].any(axis=1))
+        # unmapped allowed samples with a neighbour mapped since they were last tried
+        front = np.flatnonzero(allowed & (image < 0) & fresh[nbr].any(axis=1))
         if len(front) == 0:
             break
         fresh[:] = False
         y, ok = _grow(D, front, nbr, image, anchors.A, anchors.B, eps, tol)
         good = (y >= 0) & (ok >= need)
-        tried[front] = True
         if not good.any():
             break
         image[front[good]] = y[good]
         fresh[front[good]] = True
         add_s.append(front[good])
         add_t.append(y[good])
-        add_c.append(ok[good] / len(anchors.A))
     if not add_s:
         return rows
     s_, t_ = np.concatenate(add_s), np.concatenate(add_t)
-    # checked once more against anchors spread over the whole grown map: a wave that drifted
-    # agrees with the domain's anchors (half of them) but not with the far side of the map
-    grown = _merged(rows, (s_, t_, np.concatenate(add_c), np.zeros(len(s_), bool)))
-    check = _Anchors(D, grown[0], grown[1], n_anchors, np.zeros(0, np.int64))
+    grown = _merged(rows, (s_, t_, np.zeros(len(s_)), np.zeros(len(s_), bool)))
+    check = _Anchors(D, grown[0], grown[1], len(anchors.A), np.zeros(0, np.int64))
     ok = check.agreement(s_, t_, eps, tol)
     keep = ok >= min_confidence * len(check.A)
     return _merged(rows, (s_[keep], t_[keep], ok[keep] / len(check.A), np.zeros(int(keep.sum()), bool)))
