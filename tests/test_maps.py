@@ -252,3 +252,41 @@ def test_maps_survive_the_result_files(figure, tmp_path):
                 hit = (near >= 0) & (img[np.maximum(near, 0)] >= 0)
                 assert ((dense >= 0) == hit).all()
     assert len(keys) == sum(len(s.maps) for sc in res.scales for s in sc.symmetries)
+
+
+def test_two_copies_of_one_mesh_map_onto_each_other_by_their_vertex_correspondence():
+    # the generated scene's two figures are one voxel surface translated by 24: copy 1's vertex at p is
+    # copy 2's at p + (24, 0, 0); the scene's mirror sends p to (48 - x, y, z)
+    from intrinsym.detect import detect
+    from intrinsym.outputs import dense_map, shape_labels
+    from intrinsym.shapes.generate import figure_index, figures_on_base_mesh
+
+    mesh = figures_on_base_mesh(2, voxel=1.0)
+    res = detect(mesh, n_samples=400, rng=0, cache=False)
+    X, h = np.asarray(res.samples.positions), res.samples.spacing
+    fig = figure_index(X, 2, voxel=1.0)
+    best = {"translation": 0.0, "mirror": 0.0}
+    labels = shape_labels(mesh, res)
+    V = np.asarray(mesh.vertices)
+    vfig = figure_index(V, 2, voxel=1.0)
+    for sc in res.scales:
+        for s in sc.symmetries:
+            for f in s.maps:
+                cross = (fig[f.source] > 0) & (fig[f.target] > 0) & (fig[f.source] != fig[f.target])
+                if cross.sum() < 0.5 * np.sum(fig > 0):
+                    continue
+                a, b = X[f.source[cross]], X[f.target[cross]]
+                shift = np.where(fig[f.source[cross]] == 1, 24.0, -24.0)
+                trans = np.mean(np.linalg.norm(b - a - np.c_[shift, 0 * a[:, 1:]], axis=1) < 1.5 * h)
+                mirror = np.mean(np.linalg.norm(b - np.c_[48.0 - a[:, 0], a[:, 1:]], axis=1) < 1.5 * h)
+                if trans > best["translation"]:
+                    # on the vertices too: a vertex of copy 1 goes to its translate in copy 2
+                    img = dense_map(res, labels, f)
+                    on = (vfig == 1) & (img >= 0) & (vfig[np.maximum(img, 0)] == 2)
+                    err = np.linalg.norm(V[img[on]] - V[on] - [24.0, 0, 0], axis=1)
+                    best["vertices"] = (on.sum() / np.sum(vfig == 1), float(np.median(err) / h))
+                best["translation"] = max(best["translation"], trans)
+                best["mirror"] = max(best["mirror"], mirror)
+    assert best["translation"] >= 0.95 and best["mirror"] >= 0.9, best
+    share, median_err = best["vertices"]
+    assert share >= 0.8 and median_err < 1.0, best
