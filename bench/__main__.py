@@ -37,6 +37,7 @@ SECTIONS = [
     ("composites", "Composite scenes from real shapes"),
     ("noise", "Vertex noise"),
     ("preprocessing", "Pre-processing of meshes: repair, fusing, voxelising"),
+    ("maps", "Self-maps against ground truth, beside a functional-map baseline"),
     ("ablations", "Ablations"),
 ]
 NAMES = [name for name, _ in SECTIONS]

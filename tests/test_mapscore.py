@@ -221,5 +221,6 @@ def test_fmap_baseline_finds_the_mirror_of_a_bumpy_egg():
     got = dense_map_error(mesh, m, mir, n_probe=len(V), diameter=L, geodesics=geo)
     ident = dense_map_error(mesh, np.arange(len(V), dtype=np.int64), mir, n_probe=len(V), diameter=L,
                             geodesics=geo)
-    assert ident["mean"] > 0.2
-    assert got["mean"] < 0.03 and got["p90"] < 0.06
+    assert ident["mean"] > 0.2  # what a map that found nothing would score
+    assert got["mean"] < 0.01 and got["p90"] < 0.02  # measured: the mirror exactly, 0.0
+    assert np.mean(m == mir) > 0.9
