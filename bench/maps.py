@@ -21,7 +21,7 @@ Every map of every non-void symmetry (``Symmetry.maps``), on the mesh's vertices
 
 Held out: the maps' own defaults (32 anchors, 4 maps, coverage 0.2, confidence 1/2) were chosen
 looking at the generated 2D scenes (seed 0) and TOSCA centaur0 (seed 0); everything here runs
-seed 1 (scenes: seeds 1-3). The baseline's defaults were chosen on the feature meshes it is scored
+seed 1 (2D scenes: seeds 1-3; 3D scenes: seeds 1, 2). The baseline's defaults were chosen on the feature meshes it is scored
 on (its module says which), which favours it.
 """
 
@@ -36,6 +36,8 @@ from ._common import f2, progress, table
 THRESHOLDS = (0.05, 0.1)
 SEED = 1
 SCENE_SEEDS = [1, 2, 3]
+#: the 3D scenes' seeds (each run is three TOSCA meshes' worth of distances)
+SCENE_SEEDS_3D = [1, 2]
 KIDS = ["3d/kids/0001.null.0.off", "3d/kids/0001.isometry.1.off", "3d/kids/0002.null.0.off"]
 KIDS_TRUTH = "groundtruth/kids/kids_sym_0based.txt"
 #: pose sets of the 3D scenes: the same pose three times, three poses
@@ -85,7 +87,8 @@ def features(ctx, detect):
         progress(f"maps: {name}")
         mesh = load_shape(path)
         fv, orb = feature_vertices(pid), orbits(sym)
-        res = detect(mesh, n_samples=ctx.pick(3000, 400), rng=SEED, cache=False)
+        # 3,000 samples (the paper's), or one per vertex on a smaller mesh
+        res = detect(mesh, n_samples=min(ctx.pick(3000, 400), mesh.sample_capacity()), rng=SEED, cache=False)
         keys, maps = vertex_maps(mesh, res)
         geo = MeshGeodesics(mesh)
         ours = feature_orbit_accuracy(mesh, maps, fv, orb, THRESHOLDS, geodesics=geo)
@@ -280,7 +283,7 @@ def scenes_3d(ctx, detect):
         geo = MeshGeodesics(mesh)
         unit = np.sqrt(meshes[0].area)
         base, _ = _baseline(mesh)
-        for seed in ctx.pick(SCENE_SEEDS, SCENE_SEEDS[:1]):
+        for seed in ctx.pick(SCENE_SEEDS_3D, SCENE_SEEDS_3D[:1]):
             progress(f"maps: {cls} poses {poses}, seed {seed}")
             res = detect(mesh, n_samples=ctx.pick(3000, 400), rng=seed, cache=False)
             keys, maps = vertex_maps(mesh, res)
