@@ -81,11 +81,12 @@ def _summary(shape, result) -> str:
             f"{result.voting.kept} voted sets, {len(result.scales)} scales (largest first).</p>"
             + _table(scales, ["scale", "value (median pair width)", "pairs", "samples",
                              "symmetries (samples each)"])
-            + "<h2>Self-maps</h2><p>Which sample goes where: each non-void symmetry's maps (one per "
-              "reflection or transposition of parts), scored by intrinsic distances alone (in units of L_X; "
-              "<code>maps.png</code> shows the colours each carries).</p>"
+            # folded, as the parameters: a mesh has a hundred maps, and the view must stay in sight
+            + f"<details><summary>Self-maps ({len(maps)})</summary><p>Which sample goes where: each "
+              "non-void symmetry's maps (one per reflection or transposition of parts), scored by intrinsic "
+              "distances alone (in units of L_X; <code>maps.png</code> shows the colours each carries).</p>"
             + _table(maps, ["scale", "symmetry", "map", "samples mapped", "share of the domain",
-                            "distortion (mean)", "distortion (p90)", "involution error"])
+                            "distortion (mean)", "distortion (p90)", "involution error"]) + "</details>"
             + "<h2>Time per stage (s)</h2>" + _table(timings, ["stage", "seconds"])
             + "<details><summary>Parameters</summary>" + _table(params, ["name", "value"]) + "</details>")
 
