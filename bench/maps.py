@@ -326,12 +326,13 @@ def render(res: dict, ctx, figures) -> str:
                          f2(b[t0]["single"]) if b else "-", f2(o[t0]["identity"]), f2(o[t1]["single"]),
                          f2(b[t1]["single"]) if b else "-", f2(o[t1]["identity"]),
                          "-" if r["best_map"] is None else "{}/{}/{}".format(*r["best_map"]),
-                         f"{r['t_maps']:.1f}"])
+                         f"{r['t_maps']:.1f}", f"{r['t_after_distances']:.1f}"])
         out += [f"Feature orbits: share of feature points sent within t sqrt(area) of a symmetric mate (seed "
                 f"{res['seed']}, 3,000 samples, defaults).", "",
                 table(["mesh", "class", "points", "maps", f"single best map, {t0}", f"best of, {t0}",
                        f"baseline, {t0}", f"identity, {t0}", f"single best, {t1}", f"baseline, {t1}",
-                       f"identity, {t1}", "best map (scale/symmetry/map)", "maps stage (s)"], body), ""]
+                       f"identity, {t1}", "best map (scale/symmetry/map)", "maps stage (s)",
+                       "stages after the distances (s)"], body), ""]
         by_class: dict = {}
         for r in feats:
             by_class.setdefault(r["class"], []).append(r)
@@ -343,6 +344,18 @@ def render(res: dict, ctx, figures) -> str:
                          ("yes" if ours >= np.mean(base) else "no") if base else "-"])
         out += [f"Per class, at {t0} (mean over the class's meshes):", "",
                 table(["class", "meshes", "ours (single best map)", "baseline", "ours >= baseline"], rows), ""]
+        after = [r["t_after_distances"] for r in feats if r["points"] and r.get("t_after_distances")]
+        big = [r["t_after_distances"] for r in feats if r["mesh"].startswith(("tosca", "scape"))]
+        out += [f"- Ours >= the baseline in {sum(r[-1] == 'yes' for r in rows)} of {len(rows)} classes at {t0}; "
+                f"mean single best map {np.mean([r['ours'][t0]['single'] for r in feats]):.2f} against "
+                + (f"{np.mean([r['baseline'][t0]['single'] for r in feats if r['baseline']]):.2f}"
+                   if any(r["baseline"] for r in feats) else "-") + " for the baseline.",
+                "- Times: this run shared the machine with other jobs for most of its TOSCA meshes and some SHREC'07 "
+                "ones (a fresh-clone test run, a profiling run), so its stage times are not the detector's; the "
+                "speed section is where they are measured.",
+                f"- Stages after the distances (this run, 3,000 samples or one per vertex, maps included): "
+                f"{min(after):.1f}-{max(after):.1f} s; on the TOSCA and SCAPE meshes {min(big):.1f}-{max(big):.1f} s"
+                if after and big else "", ""]
     if res["kids"]:
         body = [[r["mesh"], r["maps"], "-" if "largest" not in r else "{}/{}/{}".format(*r["largest"]),
                  _pct(r.get("largest_mapped")), _pct(r.get("largest_error")), _pct(r.get("largest_median")),
