@@ -309,7 +309,7 @@ def _maps(shape, result, labels, folder: Path, up: str = "z", most: int = 6) -> 
     point coloured by where the map sends it (right, the colours pulled back along the map), and
     corresponding samples joined by lines (at most 40 per map)."""
     from ..outputs.transfer import dense_map
-    from ..symmetries.maps import spread_indices
+    from ..sampling.farthest import farthest_point_sampling
 
     chosen = _best_maps(result, most)
     if not chosen:
@@ -340,7 +340,7 @@ def _maps(shape, result, labels, folder: Path, up: str = "z", most: int = 6) -> 
                 ax.set_aspect("equal")
                 if shape.pixel_count is not None:
                     ax.invert_yaxis()
-            pick = spread_indices(X[f.source], 40)
+            pick = farthest_point_sampling(X[f.source], min(40, len(f.source)))
             for a, b in zip(f.source[pick], f.target[pick]):
                 row[1].plot(*np.c_[X[a], X[b]], color="0.3", lw=0.5)
         for ax in row:

@@ -59,7 +59,7 @@ from dataclasses import dataclass
 import numpy as np
 from numba import njit, prange
 
-from ..voting.criterion import _consistency, _greedy_matching, _peel
+from ..voting.criterion import _consistency, _greedy_matching, _passes, _peel
 
 
 @dataclass(frozen=True, eq=False)
@@ -151,19 +151,6 @@ def spread(D: np.ndarray, points: np.ndarray, k: int) -> np.ndarray:
     return points[np.array(chosen)]
 
 
-def spread_indices(points: np.ndarray, k: int) -> np.ndarray:
-    """Up to ``k`` indices of ``points`` (coordinates) in farthest-point order, straight-line distances."""
-    P = np.asarray(points, np.float64)
-    if len(P) <= k:
-        return np.arange(len(P))
-    chosen = [0]
-    near = np.linalg.norm(P - P[0], axis=1)
-    for _ in range(k - 1):
-        chosen.append(int(np.argmax(near)))
-        np.minimum(near, np.linalg.norm(P - P[chosen[-1]], axis=1), out=near)
-    return np.array(chosen)
-
-
 @njit(cache=True, inline="always")
 def _cost(xa, xb, ya, yb, eps, tol):
     """How far {x, y} is from the anchor correspondences a -> b, and how many anchors it agrees with.
@@ -178,7 +165,7 @@ def _cost(xa, xb, ya, yb, eps, tol):
         t = eps * max(xa[k], yb[k]) + tol
         e = abs(xa[k] - yb[k])
         c += e / t
-        ok += (e < t) & (abs(xb[k] - ya[k]) < eps * max(xb[k], ya[k]) + tol)
+        ok += _passes(xa[k], yb[k], xb[k], ya[k], eps, tol)
     return c / len(xa), ok
 
 
