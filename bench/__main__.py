@@ -38,6 +38,7 @@ SECTIONS = [
     ("noise", "Vertex noise"),
     ("preprocessing", "Pre-processing of meshes: repair, fusing, voxelising"),
     ("maps", "Self-maps against ground truth, beside a functional-map baseline"),
+    ("levels", "Every level of symmetry: the compact result on held-out scenes"),
     ("ablations", "Ablations"),
 ]
 NAMES = [name for name, _ in SECTIONS]

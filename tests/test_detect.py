@@ -27,15 +27,41 @@ def _json_without_timings(folder):
 def test_result_structure(scene):
     res = detect(scene, n_samples=300, rng=0, cache=False)
     n = len(res.samples)
-    assert res.scales and all(a.scale >= b.scale for a, b in zip(res.scales, res.scales[1:]))
-    for sc in res.scales:
-        # a scale's symmetries partition its points, which are the ends of its pairs
+    assert res.raw_scales and all(a.scale >= b.scale for a, b in zip(res.raw_scales, res.raw_scales[1:]))
+    for sc in res.raw_scales:
+        # a raw scale's symmetries partition its points, which are the ends of its pairs
         pts = np.sort(np.concatenate([s.samples for s in sc.symmetries]))
         np.testing.assert_array_equal(pts, np.unique(sc.pairs))
         assert ((sc.pairs >= 0) & (sc.pairs < n)).all()
         for s in sc.symmetries:
             assert s.void == (s.coverage < 0.1 * len(sc.points))
-    assert set(res.timings) >= {"distances", "voting", "ssm", "scm", "total"}
+    assert set(res.timings) >= {"distances", "voting", "ssm", "scm", "maps", "compact", "total"}
+    _check_compact(res)
+
+
+def _check_compact(res):
+    """The compact result's promises (symmetries/compact.py), on any detection."""
+    from intrinsym.symmetries.compact import consistent, extent
+
+    assert res.scales and len(res.scales) <= len(res.raw_scales)
+    stood_for = [r for sc in res.scales for s in sc.symmetries for r in s.raw]
+    assert len(stood_for) == len(set(stood_for))  # each raw symmetry in one compact symmetry at most
+    sizes = {}
+    for k, sc in enumerate(res.scales):
+        assert np.array_equal(sc.points, np.unique(np.concatenate([s.samples for s in sc.symmetries])))
+        for j, s in enumerate(sc.symmetries):
+            assert not s.void and s.maps and s.raw
+            assert all(consistent(m, 0.03, 0.03) for m in s.maps)
+            # the domain is where the maps hold
+            assert np.isin(s.samples, np.concatenate([extent(m) for m in s.maps])).all()
+            for a, b in s.raw:
+                assert not res.raw_scales[a].symmetries[b].void
+            sizes[(k, j)] = s.samples
+    for k, sc in enumerate(res.scales):
+        for s in sc.symmetries:
+            if s.parent is not None:
+                dom = sizes[s.parent]
+                assert len(dom) > len(s.samples) and np.isin(s.samples, dom).mean() >= 0.8
 
 
 def test_same_seed_same_result_json(scene, tmp_path, capsys):
@@ -91,12 +117,19 @@ def test_bad_parameters_are_one_line_errors(argv, pattern, tmp_path, capsys):
                                          ({"profile": "hks"}, "profile must be"),
                                          ({"map_anchors": 0}, "map_anchors must be a positive integer"),
                                          ({"max_maps": 1.5}, "max_maps must be a positive integer"),
-                                         ({"map_min_coverage": 1.5}, "map_min_coverage must be a fraction")],
+                                         ({"map_min_coverage": 1.5}, "map_min_coverage must be a fraction"),
+                                         ({"map_max_distortion": 0}, "map_max_distortion must be a positive"),
+                                         ({"map_max_involution": -1}, "map_max_involution must be a positive"),
+                                         ({"domain_near": float("nan")}, "domain_near must be a positive"),
+                                         ({"repeat_iou": 0}, "repeat_iou must be a fraction"),
+                                         ({"level_ratio": 0.5}, "level_ratio must be a number >= 1"),
+                                         ({"self_maps": False}, "compact=True needs self_maps=True")],
                          ids=["scale_min_share 1", "map_agreement 0", "symmetry_split_quality 1.5",
                               "symmetry_split_levels 0", "ssm_max_pairs negative", "sigma_b_local negative",
                               "pairs_per_sample negative", "unknown ssm_affinity", "unknown alpha_sampling",
                               "unknown voting_scheme", "unknown profile", "map_anchors 0", "max_maps 1.5",
-                              "map_min_coverage 1.5"])
+                              "map_min_coverage 1.5", "map_max_distortion 0", "map_max_involution negative",
+                              "domain_near NaN", "repeat_iou 0", "level_ratio below 1", "compact without maps"])
 def test_bad_api_parameters(scene, kw, pattern):
     with pytest.raises(InputError, match=pattern):
         detect(scene, n_samples=50, rng=0, cache=False, **kw)
@@ -226,7 +259,7 @@ def test_a_second_idp_width_adds_its_own_scales(scene):
     local = detect(scene, n_samples=200, rng=0, cache=False, sigma_b=0.2)
 
     def key(res):
-        return sorted((round(s.scale, 9), len(s.pairs)) for s in res.scales)
+        return sorted((round(s.scale, 9), len(s.pairs)) for s in res.raw_scales)
     assert key(both) == sorted(key(wide) + key(local))
     np.testing.assert_array_equal(both.scale_labels, wide.scale_labels)  # the result's labels are sigma_b's
 

@@ -169,7 +169,7 @@ def test_the_figure_mirror_is_one_symmetry_best_map(figure):
     f = res.scales[k].symmetries[j].map
     assert _mirror_share(res, f) >= 0.95 and share >= 0.6
     assert f.distortion_p90 < 0.03 and f.involution_error < 0.01
-    for sc in res.scales:
+    for sc in res.raw_scales:  # the maps as built, on the domains the clustering gave
         for s in sc.symmetries:
             assert (not s.maps) if s.void else True
             for g in s.maps:
@@ -217,6 +217,9 @@ def test_bad_transfer(figure, values, symmetry, kw, pattern):
     vals = {"wrong length": np.zeros(n + 1), "nan": np.r_[np.nan, np.zeros(n - 1)], "ok": np.zeros(n),
             "scalar": 1.0}[values]
     if symmetry == "void":
+        from dataclasses import replace
+
+        res = replace(res, scales=res.raw_scales)  # a compact result has no void symmetry: the raw scales'
         symmetry = next(((a, b) for a, sc in enumerate(res.scales) for b, s in enumerate(sc.symmetries) if s.void),
                         None)
         if symmetry is None:
@@ -252,6 +255,13 @@ def test_maps_survive_the_result_files(figure, tmp_path):
                 hit = (near >= 0) & (img[np.maximum(near, 0)] >= 0)
                 assert ((dense >= 0) == hit).all()
     assert len(keys) == sum(len(s.maps) for sc in res.scales for s in sc.symmetries)
+    # the compact result's hierarchy and the raw scales come back too
+    assert [(s.raw, s.parent) for sc in back.scales for s in sc.symmetries] == \
+        [(s.raw, s.parent) for sc in res.scales for s in sc.symmetries]
+    assert len(back.raw_scales) == len(res.raw_scales) > 0
+    for sc, sc2 in zip(res.raw_scales, back.raw_scales):
+        np.testing.assert_array_equal(sc.labels, sc2.labels)
+        assert [s.samples.tolist() for s in sc.symmetries] == [s.samples.tolist() for s in sc2.symmetries]
 
 
 def test_two_copies_of_one_mesh_map_onto_each_other_by_their_vertex_correspondence():

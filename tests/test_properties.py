@@ -109,7 +109,11 @@ def test_detection_on_random_shapes_labels_in_range(shape, seed):
     n = len(res.samples)
     assert ((res.voting.pairs >= 0) & (res.voting.pairs < n)).all()
     assert len(res.scale_labels) == len(res.voting.pairs) and (res.scale_labels >= 0).all()
-    for sc in res.scales:
+    for sc in res.raw_scales:  # a raw scale's symmetries partition its points
         assert ((sc.pairs >= 0) & (sc.pairs < n)).all() and len(sc.labels) == len(sc.points)
         assert (sc.labels >= 0).all() and sc.labels.max() < len(sc.symmetries)
         np.testing.assert_array_equal(np.sort(np.concatenate([s.samples for s in sc.symmetries])), sc.points)
+    for sc in res.scales:  # a compact scale's may overlap: its points are their union, each labelled
+        assert ((sc.pairs >= 0) & (sc.pairs < n)).all() and len(sc.labels) == len(sc.points)
+        assert (sc.labels >= 0).all() and sc.labels.max() < len(sc.symmetries)
+        np.testing.assert_array_equal(np.unique(np.concatenate([s.samples for s in sc.symmetries])), sc.points)

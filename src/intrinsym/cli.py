@@ -219,12 +219,15 @@ def summary(result, folder) -> str:
     t = result.timings
     lines = [f"{result.shape.get('kind')} {result.shape.get('source')}: {len(result.samples)} samples, "
              f"{len(result.voting.pairs)} symmetric pairs in {result.voting.kept} sets, "
-             f"{len(result.scales)} scales (largest first)"]
+             f"{len(result.scales)} scales (largest first)"
+             + (f", from {len(result.raw_scales)} before the compaction" if result.raw_scales else "")]
     for k, sc in enumerate(result.scales):
         real = [s for s in sc.symmetries if not s.void]
-        sizes = ", ".join(str(len(s.samples)) for s in real) or "none"
+        sizes = ", ".join(str(len(s.samples)) + ("" if s.parent is None else f" in {s.parent[0]}.{s.parent[1]}")
+                          for s in real) or "none"
+        void = len(sc.symmetries) - len(real)
         lines.append(f"  scale {k}: {sc.scale:.4g}  {len(sc.pairs)} pairs, {len(real)} symmetries "
-                     f"(samples: {sizes}), {len(sc.symmetries) - len(real)} void")
+                     f"(samples: {sizes})" + (f", {void} void" if void or not result.raw_scales else ""))
     lines.append("  time: " + ", ".join(f"{k} {v:.2f} s" for k, v in t.items()))
     extra = [f"{name}/" for name in ("meshes", "figures") if (Path(folder) / name).is_dir()]
     extra += ["report.html"] if (Path(folder) / "report.html").is_file() else []

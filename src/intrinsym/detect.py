@@ -142,6 +142,16 @@ DEFAULTS = dict(
     max_maps=4,
     map_min_coverage=0.2,
     map_reach="shape",  # each map also beyond its domain, where it stays consistent ("domain": not)
+    # the compact result (not in the paper; symmetries/compact.py): maps kept when their distortion
+    # p90 and involution error are within eps_d of L_X; repeats (IoU 0.8, maps agreeing) merged;
+    # scales within 1.3x of each other's widths one level; domains where the maps hold, within 4
+    # sample spacings of their clusters. Chosen on the tuning scenes (docs/decisions.md).
+    compact=True,
+    map_max_distortion=0.03,
+    map_max_involution=0.03,
+    repeat_iou=0.8,
+    level_ratio=1.3,
+    domain_near=4.0,
     max_rounds=20000,
 )
 
@@ -228,6 +238,15 @@ def _check_parameters(p: dict) -> None:
             raise InputError(f"{name} must be a positive integer, got {p[name]!r}")
     if p["voting_scheme"] not in ("two-pair", "one-pair"):
         raise InputError(f"voting_scheme must be 'two-pair' or 'one-pair', got {p['voting_scheme']!r}")
+    for name in ("map_max_distortion", "map_max_involution", "domain_near"):
+        if not (np.isfinite(p[name]) and p[name] > 0):
+            raise InputError(f"{name} must be a positive number, got {p[name]!r}")
+    if not (0 < p["repeat_iou"] <= 1):
+        raise InputError(f"repeat_iou must be a fraction in (0, 1], got {p['repeat_iou']!r}")
+    if not (np.isfinite(p["level_ratio"]) and p["level_ratio"] >= 1):
+        raise InputError(f"level_ratio must be a number >= 1, got {p['level_ratio']!r}")
+    if p["compact"] and not p["self_maps"]:
+        raise InputError("compact=True needs self_maps=True (the compact result is built from the maps)")
     if p["map_reach"] not in ("shape", "domain"):
         raise InputError(f"map_reach must be 'shape' or 'domain', got {p['map_reach']!r}")
     if p["profile"] not in ("idp", "mean-width", "width"):
@@ -589,11 +608,24 @@ def _detect_on_distances(shape, n, samples, dist, p, gen, timings, t0):
                          "(the shape may have no partial symmetry at these tolerances)")
     profiles, scale_labels, scales = scales_and_symmetries(D, np.asarray(samples.positions), voting, p, gen,
                                                            timings, h=h)
+    raw = scales
+    if p["compact"]:
+        from .symmetries.compact import compact_scales
+
+        t = time.perf_counter()
+        scales = compact_scales(D, raw, h=h, max_distortion=p["map_max_distortion"],
+                                max_involution=p["map_max_involution"], repeat_iou=p["repeat_iou"],
+                                level_ratio=p["level_ratio"], near=p["domain_near"])
+        timings["compact"] = time.perf_counter() - t
+        if not scales:
+            logger.warning("no symmetry has a consistent map: the compact result is empty (raw_scales has %d "
+                           "scales; compact=False reports them)", len(raw))
     timings["total"] = time.perf_counter() - t0
     logger.info("detected %d scales", len(scales))
     return DetectionResult(shape=shape.describe(), samples=samples, diameter=float(dist.diameter),
                            voting=voting, profiles=profiles, scale_labels=scale_labels, scales=scales,
                            timings=timings, parameters={"n_samples": n, "distance_method": dist.method, **p},
+                           raw_scales=raw,
                            diagnostics={"voting_rounds": voting.rounds, "sets_kept": voting.kept,
                                         "symmetric_pairs": len(voting.pairs),
                                         **({"preparation": dist.preparation} if dist.preparation else {})})

@@ -20,12 +20,20 @@ class Symmetry:
     :class:`~intrinsym.symmetries.maps.SelfMap` for a reflection, up to one
     per transposition for a symmetry of several parts; none for a void
     domain or when no consistent map was found.
+
+    In a compact result (:mod:`intrinsym.symmetries.compact`, the default)
+    ``raw`` lists the (scale, symmetry) indices of ``DetectionResult.raw_scales``
+    this symmetry stands for, and ``parent`` the (scale, symmetry) of the
+    smallest symmetry of a larger scale that contains its domain (None: none
+    does). Raw symmetries have neither.
     """
 
     samples: np.ndarray
     void: bool
     coverage: int
     maps: tuple = ()
+    raw: tuple = ()
+    parent: tuple | None = None
 
     @property
     def map(self):
@@ -62,3 +70,5 @@ class DetectionResult:
     timings: dict
     parameters: dict
     diagnostics: dict = field(default_factory=dict)
+    #: the scales as Sec. 5-6 produce them, before the compaction (``scales`` is them when ``compact`` is off)
+    raw_scales: tuple = ()

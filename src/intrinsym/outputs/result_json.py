@@ -36,14 +36,6 @@ def result_to_json(result) -> dict:
     if s.vertex is not None:
         samples["vertex"] = np.asarray(s.vertex).tolist()
         samples["face"] = np.asarray(s.face).tolist()
-    scales = []
-    for sc in result.scales:
-        scales.append({
-            "scale": sc.scale,
-            "pairs": sc.pairs.tolist(),
-            "symmetries": [{"samples": sym.samples.tolist(), "void": bool(sym.void), "coverage": sym.coverage,
-                            **_map_keys(sym)} for sym in sc.symmetries],
-        })
     timings = dict(result.timings)
     return _py({
         "format": FORMAT,
@@ -51,10 +43,36 @@ def result_to_json(result) -> dict:
         "parameters": result.parameters,
         "samples": samples,
         "diameter": result.diameter,
-        "scales": scales,
+        "scales": _scales_json(result.scales),
+        **({"raw_scales": _scales_json(result.raw_scales)} if result.raw_scales else {}),
         "timings_s": timings,
         "diagnostics": result.diagnostics,
     })
+
+
+def _scales_json(scales) -> list:
+    return [{"scale": sc.scale, "pairs": sc.pairs.tolist(),
+             "symmetries": [{"samples": sym.samples.tolist(), "void": bool(sym.void), "coverage": sym.coverage,
+                             **({"raw": [list(r) for r in sym.raw],
+                                 "parent": None if sym.parent is None else list(sym.parent)} if sym.raw else {}),
+                             **_map_keys(sym)} for sym in sc.symmetries]} for sc in scales]
+
+
+def _scales_of(doc_scales, arrays, prefix: str) -> tuple:
+    """Scales read back from result.json's list and result.npz's ``{prefix}{k}_*`` arrays."""
+    from ..results import Scale, Symmetry
+
+    out = []
+    for k, sc in enumerate(doc_scales):
+        syms = tuple(Symmetry(samples=np.asarray(s["samples"], np.int64), void=bool(s["void"]),
+                              coverage=int(s.get("coverage", 0)), maps=_maps_of(s),
+                              raw=tuple(tuple(r) for r in s.get("raw", [])),
+                              parent=None if s.get("parent") is None else tuple(s["parent"]))
+                     for s in sc["symmetries"])
+        out.append(Scale(scale=float(sc["scale"]), pair_indices=arrays[f"{prefix}{k}_pair_indices"],
+                         pairs=np.asarray(sc["pairs"], np.int64).reshape(-1, 2), points=arrays[f"{prefix}{k}_points"],
+                         labels=arrays[f"{prefix}{k}_labels"], symmetries=syms))
+    return tuple(out)
 
 
 def _map_keys(sym) -> dict:
@@ -104,10 +122,11 @@ def result_arrays(result) -> dict:
     }
     if s.vertex is not None:
         out.update(vertex=np.asarray(s.vertex), face=np.asarray(s.face), barycentric=np.asarray(s.barycentric))
-    for k, sc in enumerate(result.scales):
-        out[f"scale{k}_points"] = sc.points
-        out[f"scale{k}_labels"] = sc.labels
-        out[f"scale{k}_pair_indices"] = sc.pair_indices
+    for prefix, scales in (("scale", result.scales), ("raw_scale", result.raw_scales)):
+        for k, sc in enumerate(scales):
+            out[f"{prefix}{k}_points"] = sc.points
+            out[f"{prefix}{k}_labels"] = sc.labels
+            out[f"{prefix}{k}_pair_indices"] = sc.pair_indices
     return out
 
 
@@ -256,7 +275,7 @@ def read_result(folder: str | os.PathLike):
     (:func:`shape_of_result`).
     """
     from ..errors import InputError
-    from ..results import DetectionResult, Scale, Symmetry
+    from ..results import DetectionResult
     from ..sampling import Samples
     from ..voting.vote import Voting
 
@@ -275,17 +294,12 @@ def read_result(folder: str | os.PathLike):
     voting = Voting(pairs=arrays["pairs"], support=arrays["support"], set_ptr=arrays["set_ptr"],
                     set_members=arrays["set_members"], representatives=arrays["representatives"],
                     rounds=int(diag.get("voting_rounds", 0)), kept=int(diag.get("sets_kept", 0)))
-    scales = []
-    for k, sc in enumerate(doc["scales"]):
-        syms = tuple(Symmetry(samples=np.asarray(s["samples"], np.int64), void=bool(s["void"]),
-                              coverage=int(s.get("coverage", 0)), maps=_maps_of(s)) for s in sc["symmetries"])
-        scales.append(Scale(scale=float(sc["scale"]), pair_indices=arrays[f"scale{k}_pair_indices"],
-                            pairs=np.asarray(sc["pairs"], np.int64).reshape(-1, 2), points=arrays[f"scale{k}_points"],
-                            labels=arrays[f"scale{k}_labels"], symmetries=syms))
+    scales = _scales_of(doc["scales"], arrays, "scale")
+    raw = _scales_of(doc.get("raw_scales", []), arrays, "raw_scale")
     return DetectionResult(shape=doc["shape"], samples=samples, diameter=float(doc.get("diameter", 0.0)),
                            voting=voting, profiles=arrays["profiles"], scale_labels=arrays["scale_labels"],
-                           scales=tuple(scales), timings=doc.get("timings_s", {}), parameters=doc["parameters"],
-                           diagnostics=diag)
+                           scales=scales, timings=doc.get("timings_s", {}), parameters=doc["parameters"],
+                           diagnostics=diag, raw_scales=raw)
 
 
 def shape_of_result(result, *, largest_blob: bool = False):

@@ -1,0 +1,301 @@
+"""Every level of symmetry, on scenes and shapes no default was chosen on: the compact result against the raw.
+
+The paper's point is the multi-scale structure (Fig. 1; Table 1: 2-5 scales
+per shape): the scene's symmetry, each object's own at a smaller scale, then
+limbs. Scenes (ground truth by construction):
+
+- **2D Family**: three copies of an MPEG-7 silhouette made mirror-symmetric
+  (its left half and that half mirrored), each on a stem from its lowest
+  point to a common bar (``region_copies_on_base``), 500 samples. Each copy's
+  own symmetry is its mirror about its own axis.
+- **3D Ballet**: three TOSCA poses of one class, each standing on a common
+  bar (``mesh_copies_on_base``), 3,000 samples; each pose's own symmetry is
+  its left-right mirror.
+
+Per run: *group* = best IoU of a symmetry with all copies together; *object*
+= per copy, the best IoU with that copy among symmetries at a smaller scale
+than the group's match that have a consistent map; *raw* is the same on the
+raw scales (Sec. 5-6 as they come; there a map counts when the symmetry has
+one). Single meshes: the number of scales and of symmetries, raw and
+compact.
+
+Protocol: the compact result's values were chosen looking at TUNING only
+(2D Family of bell-1 and crown-1, seed 0; the TOSCA cat 0, 1, 2 scene and
+centaur0, seed 0); its thresholds on the maps are eps_d (not tuned). Every
+row below is held out: other classes, other seeds.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from ._common import f2, progress, span, table
+
+GOAL = 0.5
+TUNING = {"2D": ["bell-1", "crown-1"], "3D": [("cat", [0, 1, 2])], "single": ["3d/tosca/centaur0.off"],
+          "seeds": [0]}
+FAMILY = ["Heart-1", "apple-1", "bottle-01", "jar-1", "cup-1", "hat-1"]
+BALLET = [("wolf", [0, 1, 2]), ("dog", [0, 1, 2])]
+SINGLE = ["3d/tosca/david0.off", "3d/tosca/gorilla1.off", "3d/tosca/horse0.off", "3d/tosca/wolf0.off",
+          "3d/tosca/michael0.off", "3d/psb_shrec07/121.off", "3d/scape/mesh000.off"]
+#: overview figures (the tuning meshes among them are drawn, not counted)
+FIGURES = ["3d/tosca/centaur0.off", "3d/tosca/michael0.off", "3d/tosca/cat0.off", "3d/psb_shrec07/121.off"]
+SEEDS = [1, 2, 3]
+
+
+def mirrored(mask):
+    """The silhouette's left half and its mirror image: mirror-symmetric by construction."""
+    r, c = np.nonzero(mask)
+    m = np.asarray(mask, bool)[r.min():r.max() + 1, c.min():c.max() + 1]
+    half = m[:, : (m.shape[1] + 1) // 2]
+    return np.concatenate([half, half[:, ::-1][:, m.shape[1] % 2:]], axis=1)
+
+
+def level_scores(scales, lab, n_copies, need_map=True):
+    """(group IoU, [object IoU per copy]) of one list of scales against sample labels (0 = base)."""
+    from intrinsym.evaluation import iou
+
+    group = np.flatnonzero(lab > 0)
+    syms = [(sc.scale, s) for sc in scales for s in sc.symmetries if not s.void]
+    g = max(((iou(s.samples, group), w) for w, s in syms), default=(0.0, np.inf), key=lambda t: t[0])
+    objects = []
+    for c in range(1, n_copies + 1):
+        truth = np.flatnonzero(lab == c)
+        objects.append(max((iou(s.samples, truth) for w, s in syms if w < g[1] and (s.maps or not need_map)),
+                           default=0.0))
+    return g[0], objects
+
+
+def diagnosis(res, truth_pairs, copy_of, lab):
+    """Stage by stage, per copy: the share of its ground-truth pairs in Phi (a voted pair within 2 h at both
+    ends) and the raw scale most of them land in, and the best raw IoU with the copy at that scale.
+
+    ``truth_pairs`` are (sample, sample) pairs of the copies' own mirrors, ``copy_of`` the copy of each,
+    ``lab`` each sample's copy (0: the base).
+    """
+    from intrinsym.evaluation import iou
+
+    pairs = res.voting.pairs
+    X = np.asarray(res.samples.positions)
+    h = res.samples.spacing
+    scale_of = np.full(len(pairs), -1)
+    for k, sc in enumerate(res.raw_scales):
+        scale_of[sc.pair_indices] = k
+    out = []
+    for c in np.unique(copy_of):
+        tp = truth_pairs[copy_of == c]
+        hit, where = 0, []
+        for a, b in tp:
+            da, db = np.linalg.norm(X[pairs] - X[a], axis=2), np.linalg.norm(X[pairs] - X[b], axis=2)
+            near = ((da[:, 0] < 2 * h) & (db[:, 1] < 2 * h)) | ((da[:, 1] < 2 * h) & (db[:, 0] < 2 * h))
+            if near.any():
+                hit += 1
+                where.append(np.bincount(scale_of[near] + 1).argmax() - 1)
+        k = int(np.bincount(np.array(where) + 1).argmax() - 1) if where else -1
+        dom = np.flatnonzero(lab == c)
+        best = max((iou(s.samples, dom) for s in res.raw_scales[k].symmetries if not s.void), default=0.0) \
+            if k >= 0 else 0.0
+        out.append({"pairs": int(len(tp)), "in_phi": hit / max(len(tp), 1), "scale": k,
+                    "landed": float(np.mean(np.array(where) == k)) if where else 0.0, "cluster_iou": best})
+    return out
+
+
+def _mirror_pairs_2d(res, image, lab, n_copies):
+    """Each copy's own mirror as sample pairs: a sample and the sample nearest its mirror image."""
+    from scipy.spatial import cKDTree
+
+    X = np.asarray(res.samples.positions)
+    tree = cKDTree(X)
+    pairs, copy_of = [], []
+    for c in range(1, n_copies + 1):
+        cols = np.nonzero(image == c)[1]
+        axis = (cols.min() + cols.max()) / 2
+        idx = np.flatnonzero(lab == c)
+        img = X[idx].copy()
+        img[:, 0] = 2 * axis - img[:, 0]
+        _, j = tree.query(img)
+        far = np.linalg.norm(X[idx] - X[j], axis=1) > 2 * res.samples.spacing
+        pairs += [(a, b) for a, b in zip(idx[far], j[far]) if a < b]
+        copy_of += [c] * int(sum(a < b for a, b in zip(idx[far], j[far])))
+    return np.array(pairs, np.int64).reshape(-1, 2), np.array(copy_of)
+
+
+def _feature_pairs_3d(ctx, res, mesh, face_labels, cls, n_copies, n_pose_vertices, attach):
+    """Each pose's own mirror as sample pairs: the samples nearest its TOSCA feature points' mirror pairs."""
+    from scipy.spatial import cKDTree
+
+    from .features import feature_vertices, orbits
+    from .maps import _copy_vertices
+    from .mapscore import orbit_mates
+
+    ids = _copy_vertices(mesh, face_labels, n_copies, n_pose_vertices, attach)
+    fv = feature_vertices(ctx.path(f"groundtruth/tosca/{cls}.pid"))
+    mates = orbit_mates(orbits(ctx.path(f"groundtruth/tosca/{cls}.sym.info")), len(fv))
+    _, near = cKDTree(np.asarray(res.samples.positions)).query(np.asarray(mesh.vertices))
+    pairs, copy_of = [], []
+    for c in range(n_copies):
+        for p in range(len(fv)):
+            for q in mates[p]:
+                if q > p and ids[c, fv[p]] >= 0 and ids[c, fv[q]] >= 0:
+                    pairs.append((near[ids[c, fv[p]]], near[ids[c, fv[q]]]))
+                    copy_of.append(c + 1)
+    return np.array(pairs, np.int64).reshape(-1, 2), np.array(copy_of)
+
+
+def overview(ctx, shape, res, tag):
+    """The overview figure of one result in the figures folder, and a caption per scale."""
+    from intrinsym.outputs import shape_labels
+    from intrinsym.render.figures import _overview
+
+    path = ctx.figures / f"levels_{tag}.png"
+    _overview(shape, shape_labels(shape, res), res, ctx.figures, "z").replace(path)
+    caption = []
+    for k, sc in enumerate(res.scales):
+        held = "; ".join(f"{len(s.samples)} samples" + ("" if s.parent is None else f" in {s.parent[0]}.{s.parent[1]}")
+                         for s in sc.symmetries)
+        caption.append(f"{k} (width {sc.scale:.3g}): {held}")
+    return {"figure": path.name, "caption": caption}
+
+
+def _render_installed() -> bool:
+    import importlib.util
+
+    return all(importlib.util.find_spec(m) is not None for m in ("matplotlib", "pyvista"))
+
+
+def _family(ctx, name, seed):
+    from intrinsym.detect import detect
+    from intrinsym.shapes.compose import region_copies_on_base
+    from intrinsym.shapes.region2d import image_mask
+
+    from .composites import _labels_2d
+
+    region, image = region_copies_on_base(mirrored(image_mask(ctx.path(f"2d/mpeg7/{name}.gif"))), 3,
+                                          source=f"3 x mirrored {name}")
+    res = detect(region, rng=seed, cache=False, n_samples=ctx.pick(500, 200))
+    lab = _labels_2d(image, np.asarray(res.samples.positions))
+    return res, lab, diagnosis(res, *_mirror_pairs_2d(res, image, lab, 3), lab)
+
+
+def _row(scene, kind, seed, res, lab, n, diag):
+    g, obj = level_scores(res.scales, lab, n)
+    rg, robj = level_scores(res.raw_scales, lab, n)
+    return {"scene": scene, "kind": kind, "seed": seed, "group": g, "objects": obj, "raw_group": rg,
+            "raw_objects": robj, "scales": len(res.scales), "raw_scales": len(res.raw_scales),
+            "symmetries": sum(len(sc.symmetries) for sc in res.scales),
+            "raw_symmetries": sum(not s.void for sc in res.raw_scales for s in sc.symmetries),
+            "compact_s": res.timings.get("compact", 0.0), "total_s": res.timings["total"], "diagnosis": diag}
+
+
+def run(ctx) -> dict:
+    from intrinsym import load_shape
+    from intrinsym.detect import detect
+    from intrinsym.shapes.compose import mesh_copies_on_base
+
+    rows, figures = [], []
+    for name in ctx.pick(FAMILY, ["beetle-2"]):
+        if not ctx.has(f"2d/mpeg7/{name}.gif"):
+            continue
+        for seed in ctx.pick(SEEDS, SEEDS[:1]):
+            progress(f"levels: 2D Family {name}, seed {seed}")
+            res, lab, diag = _family(ctx, name, seed)
+            rows.append(_row(f"2D Family, 3 x {name}", "2D", seed, res, lab, 3, diag))
+            if not figures and _render_installed():
+                from intrinsym.shapes.compose import region_copies_on_base
+                from intrinsym.shapes.region2d import image_mask
+
+                region, _ = region_copies_on_base(mirrored(image_mask(ctx.path(f"2d/mpeg7/{name}.gif"))), 3)
+                figures.append({"shape": f"2D Family, 3 x {name}, seed {seed}",
+                                **overview(ctx, region, res, "family")})
+    for cls, poses in ctx.pick(BALLET, [("cat", [0, 1, 2])]):
+        rels = [f"3d/tosca/{cls}{k}.off" for k in poses]
+        if not all(ctx.has(r) for r in rels):
+            continue
+        meshes = [load_shape(ctx.path(r)) for r in rels]
+        attach = int(np.argmin(meshes[0].vertices[:, 2]))
+        mesh, face_labels = mesh_copies_on_base(meshes, attach, source=f"{cls} poses {poses} on a bar")
+        truth = ctx.has(f"groundtruth/tosca/{cls}.pid") and ctx.has(f"groundtruth/tosca/{cls}.sym.info")
+        for seed in ctx.pick(SEEDS[:2], SEEDS[:1]):
+            progress(f"levels: 3D Ballet {cls} {poses}, seed {seed}")
+            res = detect(mesh, n_samples=ctx.pick(3000, 400), rng=seed, cache=False)
+            lab = face_labels[np.asarray(res.samples.face)]
+            diag = diagnosis(res, *_feature_pairs_3d(ctx, res, mesh, face_labels, cls, len(meshes),
+                                                     len(meshes[0].vertices), attach), lab) if truth else []
+            rows.append(_row(f"3D Ballet, {cls} poses {', '.join(map(str, poses))}", "3D", seed, res, lab,
+                             len(meshes), diag))
+    single = []
+    drawn = ctx.pick(FIGURES, []) if _render_installed() else []
+    for rel in ctx.pick(list(dict.fromkeys(SINGLE + FIGURES)), ["3d/psb_shrec07/1.off"]):
+        if not ctx.has(rel):
+            continue
+        progress(f"levels: {rel}")
+        mesh = load_shape(ctx.path(rel))
+        res = detect(mesh, n_samples=ctx.pick(3000, 300), rng=SEEDS[0], cache=True)
+        if rel in drawn:
+            figures.append({"shape": f"{rel}, seed {SEEDS[0]}" + (" (tuning)" if rel in TUNING["single"] else ""),
+                            **overview(ctx, mesh, res, rel.split("/")[-1].split(".")[0])})
+        if rel not in SINGLE and not ctx.quick:
+            continue
+        single.append({"mesh": rel, "scales": len(res.scales), "raw_scales": len(res.raw_scales),
+                       "symmetries": sum(len(sc.symmetries) for sc in res.scales),
+                       "raw_symmetries": sum(not s.void for sc in res.raw_scales for s in sc.symmetries),
+                       "compact_s": res.timings.get("compact", 0.0)})
+    return {"rows": rows, "single": single, "figures": figures, "tuning": TUNING, "goal": GOAL}
+
+
+def _share(rows, key):
+    vals = [o for r in rows for o in r[key]]
+    return f"{sum(v >= GOAL for v in vals)}/{len(vals)}" if vals else "-"
+
+
+def render(res: dict, ctx, figures) -> str:
+    rows, single = res["rows"], res["single"]
+    if not rows and not single:
+        return "Skipped: the MPEG-7 and TOSCA shapes are absent."
+    out = [__doc__.split("\n\n", 1)[1].strip(), ""]
+    summary = []
+    for kind in ("2D", "3D"):
+        rs = [r for r in rows if r["kind"] == kind]
+        if not rs:
+            continue
+        summary.append([kind, len(rs), f"{sum(r['group'] >= GOAL for r in rs)}/{len(rs)}",
+                        f"{sum(r['raw_group'] >= GOAL for r in rs)}/{len(rs)}", _share(rs, "objects"),
+                        _share(rs, "raw_objects"), span([r["scales"] for r in rs], 0),
+                        span([r["raw_scales"] for r in rs], 0)])
+    out += [table(["scenes", "runs", "group found", "group found (raw)", "objects found", "objects found (raw)",
+                   "scales", "raw scales"], summary, "lrrrrrrr"), "",
+            "<details><summary>every run</summary>", "",
+            table(["scene", "seed", "group", "objects", "raw group", "raw objects", "scales (raw)",
+                   "symmetries (raw)", "compaction s"],
+                  [[r["scene"], r["seed"], f2(r["group"]), " ".join(f2(o) for o in r["objects"]), f2(r["raw_group"]),
+                    " ".join(f2(o) for o in r["raw_objects"]), f"{r['scales']} ({r['raw_scales']})",
+                    f"{r['symmetries']} ({r['raw_symmetries']})", f2(r["compact_s"])] for r in rows],
+                  "lrrlrlrrr"), "", "</details>", ""]
+    diag = [(r, c, d) for r in rows for c, d in enumerate(r.get("diagnosis", []))]
+    if diag:
+        out += ["**Where each object's own symmetry is lost** (raw pipeline, stage by stage; per copy): its "
+                "ground-truth mirror pairs (2D: each sample and the sample nearest its mirror image; 3D: the "
+                "samples nearest the pose's TOSCA feature-point mirror pairs), the share with a voted pair "
+                "within 2 h at both ends (*in Phi*), the raw scale most of those land in and the share that "
+                "does (*landed*), the best IoU of that scale's SCM clusters with the copy "
+                "(*cluster IoU*, does the SCM separate it), then the compact result's IoU with the copy.", "",
+                "<details><summary>per copy</summary>", "",
+                table(["scene", "seed", "copy", "truth pairs", "in Phi", "raw scale", "landed", "cluster IoU",
+                       "raw IoU", "compact IoU"],
+                      [[r["scene"], r["seed"], c + 1, d["pairs"], f2(d["in_phi"]), d["scale"], f2(d["landed"]),
+                        f2(d["cluster_iou"]), f2(r["raw_objects"][c]), f2(r["objects"][c])] for r, c, d in diag],
+                      "lrrrrrrrrr"), "", "</details>", "",
+                f"- Mean over copies: in Phi {np.mean([d['in_phi'] for _, _, d in diag]):.2f}, landed in one "
+                f"scale {np.mean([d['landed'] for _, _, d in diag]):.2f}, cluster IoU "
+                f"{np.mean([d['cluster_iou'] for _, _, d in diag]):.2f}.", ""]
+    if single:
+        out += ["Single meshes (seed 1, 3,000 samples):", "",
+                table(["mesh", "scales", "raw scales", "symmetries", "raw symmetries", "compaction s"],
+                      [[s["mesh"], s["scales"], s["raw_scales"], s["symmetries"], s["raw_symmetries"],
+                        f2(s["compact_s"])] for s in single], "lrrrrr"), "",
+                f"- Median scales: {np.median([s['scales'] for s in single]):.0f} compact, "
+                f"{np.median([s['raw_scales'] for s in single]):.0f} raw (goal: <= 6).", ""]
+    for f in res.get("figures", []):
+        out += [f"**{f['shape']}**, the compact scales (largest first; a symmetry's parent as scale.symmetry):",
+                "", f"![overview]({figures}/{f['figure']})", "", *[f"- {c}" for c in f["caption"]], ""]
+    return "\n".join(out)

@@ -1,0 +1,289 @@
+"""A compact result: every level of symmetry once, each domain where its map holds.
+
+Beyond the paper. Its output is every scale cluster's SCM clusters (Sec. 6);
+on real meshes that is 11-24 scales where the paper shows 2-5, one isometry
+found again at many of them (TOSCA centaur0: the body's mirror at six
+scales) and domains that are whatever the clustering cut (a patchwork of
+torso and legs). The self-maps (:mod:`.maps`) say what each symmetry is, so:
+
+1. **Consistent maps only.** A map is kept when it is a near-isometry: the
+   90th percentile of its distortion and its involution error are both at
+   most ``max_distortion`` / ``max_involution`` of L_X (default eps_d: the
+   tolerance criterion (1) gives a pair of distances, at worst) plus one
+   sample spacing (a map between samples is off by up to a spacing where the
+   isometry is exact: 150 samples of an ellipsoid, h = 9% of L_X, give its
+   mirrors a distortion p90 of 6-8%). A map that
+   repeats a better one of the same symmetry on its own extent (its extent
+   80% inside the other's, half its rows the other's within 2 h) is a
+   fragment and goes. A symmetry with no map left is dropped.
+2. **Domains follow the maps.** A symmetry's domain becomes its maps'
+   extents (sources mapped with confidence and their images) within
+   ``near`` sample spacings of its cluster or the cluster's image: where the
+   isometry holds, not where the clustering of one scale happened to put the
+   cut (a TOSCA three-cat scene: one cat's own mirror at IoU 0.42 with the cat
+   as a cluster, 0.89 as its map), and not as far as the isometry goes (the
+   middle figure's mirror of a Family scene is the whole scene's mirror:
+   without ``near`` it would be that one's repeat).
+3. **Repeats merged.** A symmetry repeats an earlier one (of a larger scale)
+   when their domains overlap at IoU >= ``repeat_iou`` (or it lies inside
+   the earlier one and covers half of it) and half of its rows are the
+   earlier one's within 2 h; it is merged into that one (its raw symmetries
+   listed in ``raw``). A scale with no symmetry left goes.
+4. **Levels.** Scales whose widths lie within ``level_ratio`` of each other
+   (the paper's scale, a median pair width) hold one level of the hierarchy
+   (TOSCA cat scene: each cat's own mirror at three scales of widths 34-43,
+   one per cat) and are merged, largest first, repeats merged again.
+5. **Containment.** Each symmetry names the smallest symmetry with a larger
+   domain that holds 80% of its own (``parent``): the hierarchy the paper
+   draws (group, object, limb). By domains, not by scales: the body's mirror
+   holds the legs' maps, whose widths d(x, f(x)) are the larger.
+
+The raw scales (what Sec. 5-6 produce) stay in ``DetectionResult.raw_scales``.
+Everything here takes arrays and the results' dataclasses, whatever the kind
+of shape.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from ..results import Scale, Symmetry
+
+#: share of a map's extent inside another's for it to be a fragment, and of a symmetry's domain inside a
+#: larger one's for that one to be its parent
+INSIDE = 0.8
+#: share of rows that must agree (within ``SAME`` sample spacings) for two maps to be one isometry: the
+#: rule maps.py uses for repeats (half of the common sources' images within 2 h)
+AGREE = 0.5
+SAME = 2.0
+#: share of rows that must agree for a symmetry to repeat another: stricter than for a fragment, as on a
+#: thin figure a copy-to-copy translation and the scene's mirror agree near each figure's axis
+REPEAT_AGREE = 0.8
+#: a symmetry inside another that covers this share of it is the other found again
+HALF = 0.5
+
+
+def extent(m, min_confidence: float = 0.5) -> np.ndarray:
+    """The samples a map holds on: its sources mapped with confidence and their images."""
+    ok = m.confidence >= min_confidence
+    return np.union1d(m.source[ok], m.target[ok])
+
+
+def consistent(m, max_distortion: float, max_involution: float) -> bool:
+    """Whether a map is a near-isometry (distortion p90 and involution error in units of L_X)."""
+    inv = m.involution_error
+    return bool(m.distortion_p90 <= max_distortion and (np.isnan(inv) or inv <= max_involution))
+
+
+def explained(D: np.ndarray, images: list, m, h: float, min_confidence: float = 0.5) -> float:
+    """Share of ``m``'s confident rows that one of ``images`` (image arrays of other maps) also makes.
+
+    A row x -> y is made by an image array g when g[x] lies within
+    ``SAME * h`` of y; rows whose source no other map reaches count as not made.
+    """
+    ok = m.confidence >= min_confidence
+    x, y = m.source[ok], m.target[ok]
+    if len(x) == 0:
+        return 0.0
+    made = np.zeros(len(x), bool)
+    for g in images:
+        gx = g[x]
+        hit = gx >= 0
+        made[hit] |= D[gx[hit], y[hit]] <= SAME * h
+    return float(np.mean(made))
+
+
+def _iou(a: np.ndarray, b: np.ndarray) -> float:
+    inter = len(np.intersect1d(a, b, assume_unique=True))
+    union = len(a) + len(b) - inter
+    return inter / union if union else 1.0
+
+
+def _inside(a: np.ndarray, b: np.ndarray) -> float:
+    """Share of ``a`` inside ``b``."""
+    return len(np.intersect1d(a, b, assume_unique=True)) / len(a) if len(a) else 0.0
+
+
+class _Entry:
+    """A symmetry of the compact result while it is built."""
+
+    def __init__(self, domain, maps, images, coverage, raw, scale):
+        self.domain, self.maps, self.images = domain, maps, images
+        self.coverage, self.raw, self.scale = coverage, raw, scale
+
+
+def _kept_maps(D, sym, h, max_distortion, max_involution):
+    """Step 1 for one symmetry: its consistent maps that are no fragment of a better one, with extents."""
+    n = len(D)
+    maps, images, extents = [], [], []
+    for m in sym.maps:
+        if not consistent(m, max_distortion, max_involution):
+            continue
+        e = extent(m)
+        if len(e) == 0:
+            continue
+        if any(_inside(e, f) >= INSIDE and explained(D, [g], m, h) >= AGREE for f, g in zip(extents, images)):
+            continue
+        maps.append(m)
+        images.append(m.image(n))
+        extents.append(e)
+    return maps, images, extents
+
+
+def width(D, m) -> float:
+    """A map's median geodesic width d(x, f(x)) over its confident rows."""
+    ok = m.confidence >= 0.5
+    return float(np.median(D[m.source[ok], m.target[ok]])) if ok.any() else 0.0
+
+
+def _entry_of(D, sym, key, scale, h, max_distortion, max_involution, sibling_width, near):
+    """A raw symmetry's candidate: its best kept map and the other parts of a permutation, or None.
+
+    Several maps of one symmetry are the transpositions of a symmetry of
+    several parts (copy 1 <-> 2, copy 2 <-> 3) when their extents overlap but
+    neither holds the other and their widths are alike (within
+    ``sibling_width``); a map nested in the best one, or of another width (a
+    copy-to-copy map beside one copy's mirror), is another isometry, of another
+    level, and is left to the symmetry that has it as its best map.
+    """
+    maps, images, extents = _kept_maps(D, sym, h, max_distortion, max_involution)
+    if not maps:
+        return None
+    w = [width(D, m) for m in maps]
+    group = [0]
+    for i in range(1, len(maps)):
+        alike = max(w[i], w[0]) <= sibling_width * max(min(w[i], w[0]), 1e-12)
+        if alike and all(_inside(extents[i], extents[j]) < INSIDE and _inside(extents[j], extents[i]) < INSIDE
+                         for j in group):
+            group.append(i)
+    dom = np.unique(np.concatenate([extents[i] for i in group]))
+    if near is not None:
+        # where the map holds, near where the clustering put the symmetry (or its image)
+        seed = np.union1d(sym.samples, np.concatenate([m.target[np.isin(m.source, sym.samples)] for m in maps]))
+        dom = dom[D[np.ix_(dom, seed)].min(axis=1) <= near]
+    return _Entry(dom, [maps[i] for i in group], [images[i] for i in group], sym.coverage, (key,), scale)
+
+
+def _repeat_of(D, entries, new, h, repeat_iou):
+    """The entry that ``new`` repeats (step 3), or None.
+
+    A repeat overlaps it at ``repeat_iou``, or lies inside it and covers
+    at least half of it (the body's mirror found again on three quarters of
+    the body), and makes its rows. One object's mirror inside the scene's
+    (the middle figure of a Family scene) covers a third of it: no repeat.
+    """
+    for e in entries:
+        same_place = _iou(e.domain, new.domain) >= repeat_iou or (
+            _inside(new.domain, e.domain) >= INSIDE and len(new.domain) >= HALF * len(e.domain))
+        if same_place and np.mean([explained(D, e.images, m, h) for m in new.maps]) >= REPEAT_AGREE:
+            return e
+    return None
+
+
+def _merge_into(D, entries, new, h, repeat_iou):
+    rep = _repeat_of(D, entries, new, h, repeat_iou)
+    if rep is None:
+        entries.append(new)
+    else:
+        rep.raw = rep.raw + new.raw
+        rep.coverage = max(rep.coverage, new.coverage)
+
+
+def _fold(D, entries, h):
+    """One level's entries, largest first, each fragment (80% inside a larger one, its rows agreeing) folded."""
+    kept: list[_Entry] = []
+    for e in sorted(entries, key=lambda e: -len(e.domain)):
+        home = next((k for k in kept if _inside(e.domain, k.domain) >= INSIDE
+                     and np.mean([explained(D, k.images, m, h) for m in e.maps]) >= AGREE), None)
+        if home is None:
+            kept.append(e)
+        else:
+            home.raw = home.raw + e.raw
+    return kept
+
+
+def compact_scales(D: np.ndarray, scales, *, h: float, max_distortion: float, max_involution: float,
+                   repeat_iou: float = 0.8, level_ratio: float = 1.3,
+                   sibling_width: float = 2.0, near: float | None = 4.0) -> tuple[Scale, ...]:
+    """The compact scales (see the module's text) of raw ``scales`` (largest first, with maps).
+
+    Parameters
+    ----------
+    D : (n, n) distances between all samples.
+    scales : the raw scales (``Scale`` objects whose symmetries carry maps), largest scale first.
+    h : sample spacing.
+    max_distortion, max_involution : a kept map's distortion p90 and involution error, in units of L_X,
+        beyond one sample spacing (h / L_X is added to both).
+    repeat_iou : two symmetries whose domains overlap this much and whose maps agree are one.
+    level_ratio : scales whose widths lie within this factor of the level's largest are one level.
+    sibling_width : maps of one symmetry whose widths lie within this factor are parts of one permutation.
+    near : a domain is its maps' extents within this many sample spacings of its cluster (None: all of them).
+
+    Returns
+    -------
+    tuple of Scale, largest first; each symmetry's ``raw`` lists the raw
+    (scale, symmetry) indices it stands for, ``parent`` the (scale, symmetry)
+    of the compact result that contains it (or None).
+    """
+    slack = h / float(D.max())
+    max_distortion, max_involution = max_distortion + slack, max_involution + slack
+    levels: list[list] = []  # [width, [entries], [raw scales]]
+    for k, sc in enumerate(scales):
+        entries: list[_Entry] = []
+        for j, sym in enumerate(sc.symmetries):
+            if sym.void or not sym.maps:
+                continue
+            new = _entry_of(D, sym, (k, j), sc.scale, h, max_distortion, max_involution, sibling_width,
+                            None if near is None else near * h)
+            if new is None:
+                continue
+            # a repeat of a larger scale's symmetry is merged there, else it stays at this scale
+            rep = None
+            for lev in levels:
+                rep = rep or _repeat_of(D, lev[1], new, h, repeat_iou)
+            if rep is not None:
+                rep.raw = rep.raw + new.raw
+                continue
+            _merge_into(D, entries, new, h, repeat_iou)
+        if not entries:
+            continue
+        if levels and levels[-1][0] <= level_ratio * sc.scale:
+            for e in entries:
+                _merge_into(D, levels[-1][1], e, h, repeat_iou)
+            levels[-1][2].append(sc)
+        else:
+            levels.append([sc.scale, entries, [sc]])
+    return _scales_of(D, levels, h)
+
+
+def _scales_of(D, levels, h) -> tuple[Scale, ...]:
+    out = []
+    for width, entries, raw in levels:
+        entries = _fold(D, entries, h)
+        points = np.unique(np.concatenate([e.domain for e in entries]))
+        labels = np.full(len(points), -1, np.int64)
+        for j, e in enumerate(entries):  # a shared point shows the smaller, nested symmetry (as sample_labels)
+            labels[np.searchsorted(points, e.domain)] = j
+        idx, first = np.unique(np.concatenate([sc.pair_indices for sc in raw]), return_index=True)
+        pairs = np.concatenate([sc.pairs for sc in raw])[first]
+        # a level of several raw scales: the median width of all their pairs (Sec. 5's scale)
+        width = float(np.median(D[pairs[:, 0], pairs[:, 1]])) if len(raw) > 1 else float(width)
+        out.append((width, idx, pairs, points, labels, entries))
+    # the hierarchy by domains: a symmetry's parent is the smallest larger one holding its domain (the
+    # body's mirror holds the legs' maps, whose widths, d(x, f(x)), are the larger)
+    flat = [(len(e.domain), k, j, e.domain) for k, o in enumerate(out) for j, e in enumerate(o[5])]
+    scales = []
+    for k, (width, idx, pairs, points, labels, entries) in enumerate(out):
+        syms = []
+        for j, e in enumerate(entries):
+            holders = [(size, s, t) for size, s, t, dom in flat
+                       if size > len(e.domain) and _inside(e.domain, dom) >= INSIDE]
+            parent = min(holders)[1:] if holders else None
+            syms.append(Symmetry(samples=e.domain, void=False, coverage=int(e.coverage), maps=tuple(e.maps),
+                                 raw=tuple(e.raw), parent=parent))
+        scales.append(Scale(scale=width, pair_indices=idx, pairs=pairs, points=points, labels=labels,
+                            symmetries=tuple(syms)))
+    return tuple(scales)
+
+
+__all__ = ["compact_scales", "consistent", "explained", "extent"]

@@ -1,0 +1,124 @@
+"""The compact result (symmetries/compact.py) on symmetries whose maps are known by construction.
+
+The shape is a segment of 90 samples (x = 0, 1, ..., 89; d = |x - y|), three "objects" of 30 samples
+side by side like a Family scene's figures. Its isometries: the whole segment's mirror x -> 89 - x
+(which maps the middle object onto itself), each object's own mirror, and translations between objects.
+"""
+
+import numpy as np
+import pytest
+
+from intrinsym.results import Scale, Symmetry
+from intrinsym.symmetries.compact import compact_scales, consistent, explained, extent
+from intrinsym.symmetries.maps import SelfMap, involution_error, map_distortion
+
+N = 90
+X = np.arange(N, dtype=np.float64)
+D = np.abs(X[:, None] - X[None, :])
+OBJECTS = [np.arange(30 * k, 30 * k + 30) for k in range(3)]
+
+
+def _map(source, target, dist=D):
+    source, target = np.asarray(source, np.int64), np.asarray(target, np.int64)
+    L = dist.max()
+    mean, p90 = map_distortion(dist, source, target, L)
+    return SelfMap(source=source, target=target, confidence=np.ones(len(source)), voted=np.ones(len(source), bool),
+                   distortion_mean=mean, distortion_p90=p90, involution_error=involution_error(dist, source, target, L),
+                   coverage=1.0, reach=len(source) / N)
+
+
+def _sym(samples, *maps, void=False):
+    return Symmetry(samples=np.asarray(samples, np.int64), void=void, coverage=len(samples), maps=tuple(maps))
+
+
+def _scale(width, *syms):
+    pts = np.unique(np.concatenate([s.samples for s in syms]))
+    pairs = np.stack([pts[: len(pts) // 2], pts[len(pts) // 2:][: len(pts) // 2]], axis=1)
+    return Scale(scale=width, pair_indices=np.arange(len(pairs)) + int(width) * 1000, pairs=pairs, points=pts,
+                 labels=np.zeros(len(pts), np.int64), symmetries=tuple(syms))
+
+
+WHOLE = _map(np.arange(N), N - 1 - np.arange(N))
+
+
+def _own(k):
+    o = OBJECTS[k]
+    return _map(o, o[::-1])
+
+
+def _compact(scales, **kw):
+    kw = {"h": 1.0, "max_distortion": 0.03, "max_involution": 0.03, **kw}
+    return compact_scales(D, scales, **kw)
+
+
+def test_the_maps_scores_by_construction():
+    assert WHOLE.distortion_p90 == 0 and WHOLE.involution_error == 0 and consistent(WHOLE, 0.0, 0.0)
+    shift = _map(OBJECTS[0], np.r_[OBJECTS[0][1:], OBJECTS[1][:1]])  # x -> x + 1 and back is not x -> x
+    assert shift.involution_error == pytest.approx(2 / 89) and not consistent(shift, 0.0, 0.01)
+    np.testing.assert_array_equal(extent(_own(1)), OBJECTS[1])
+    assert explained(D, [WHOLE.image(N)], _own(1), 1.0) == 1.0  # the middle mirror is the whole one's
+    assert explained(D, [WHOLE.image(N)], _own(0), 1.0) == 0.0
+
+
+def test_one_isometry_found_at_two_scales_is_one_symmetry():
+    raw = (_scale(60.0, _sym(np.arange(N), WHOLE)), _scale(20.0, _sym(np.arange(5, 85), WHOLE)))
+    out = _compact(raw, near=None)
+    assert len(out) == 1 and len(out[0].symmetries) == 1
+    assert out[0].symmetries[0].raw == ((0, 0), (1, 0))
+
+
+def test_the_middle_objects_mirror_stays_its_own_level_inside_the_scenes():
+    raw = (_scale(60.0, _sym(np.arange(N), WHOLE)),
+           _scale(15.0, *[_sym(o, WHOLE if k == 1 else _own(k)) for k, o in enumerate(OBJECTS)]))
+    out = _compact(raw, near=0.5)
+    assert [len(sc.symmetries) for sc in out] == [1, 3]
+    for s in out[1].symmetries:
+        # each object's domain is the object itself (the middle one's map is the scene's, clipped near
+        # its cluster), inside the scene's symmetry
+        assert any(np.array_equal(s.samples, o) for o in OBJECTS) and s.parent == (0, 0)
+    # without the clipping, the middle mirror's domain is the whole scene: a repeat of the scene level
+    out = _compact(raw, near=None)
+    assert sorted(len(s.samples) for s in out[1].symmetries) == [30, 30]
+    assert (1, 1) in out[0].symmetries[0].raw
+
+
+def test_inconsistent_maps_and_void_symmetries_are_dropped():
+    rng = np.random.default_rng(0)
+    junk = _map(OBJECTS[0], rng.permutation(OBJECTS[0]))
+    assert not consistent(junk, 0.03 + 1 / 89, 0.03 + 1 / 89)
+    raw = (_scale(40.0, _sym(OBJECTS[0], junk), _sym(OBJECTS[2], _own(2), void=True), _sym(OBJECTS[1])),
+           _scale(10.0, _sym(OBJECTS[1], _own(1))))
+    out = _compact(raw)
+    assert len(out) == 1 and [s.raw for s in out[0].symmetries] == [((1, 0),)]
+    assert _compact(raw[:1]) == ()
+
+
+def test_alike_widths_are_one_level_and_the_hierarchy_follows_domains():
+    raw = (_scale(60.0, _sym(np.arange(N), WHOLE)), _scale(15.0, _sym(OBJECTS[0], _own(0))),
+           _scale(12.0, _sym(OBJECTS[2], _own(2))))
+    out = _compact(raw, level_ratio=1.3)
+    assert len(out) == 2 and [s.raw for s in out[1].symmetries] == [((1, 0),), ((2, 0),)]
+    assert out[1].scale == pytest.approx(np.median(D[out[1].pairs[:, 0], out[1].pairs[:, 1]]))
+    assert len(_compact(raw, level_ratio=1.2)) == 3
+
+
+def test_the_transpositions_of_three_copies_stay_one_symmetry():
+    # three copies hanging from a bar: within a copy |x - y|, across copies down to the bar, along it
+    # (30 apart) and up: swapping two copies point for point is an isometry, an involution of each pair
+    pos = X % 30
+    copy = (X // 30).astype(int)
+    T = np.where(copy[:, None] == copy[None, :], np.abs(pos[:, None] - pos[None, :]),
+                 pos[:, None] + pos[None, :] + 30.0 * np.abs(copy[:, None] - copy[None, :]))
+    t01 = _map(np.r_[OBJECTS[0], OBJECTS[1]], np.r_[OBJECTS[1], OBJECTS[0]], T)
+    t12 = _map(np.r_[OBJECTS[1], OBJECTS[2]], np.r_[OBJECTS[2], OBJECTS[1]], T)
+    assert t01.distortion_p90 == 0 and t01.involution_error == 0
+    out = compact_scales(T, (_scale(30.0, _sym(np.arange(N), t01, t12)),), h=1.0, max_distortion=0.03,
+                         max_involution=0.03)
+    assert len(out[0].symmetries) == 1 and len(out[0].symmetries[0].maps) == 2
+    np.testing.assert_array_equal(out[0].symmetries[0].samples, np.arange(N))
+
+
+def test_a_map_nested_in_the_best_one_is_left_out_of_its_symmetry():
+    # the scene's mirror first, then object 0's own mirror (inside its extent, another isometry)
+    out = _compact((_scale(30.0, _sym(np.arange(N), WHOLE, _own(0))),))
+    assert len(out[0].symmetries) == 1 and out[0].symmetries[0].maps == (WHOLE,)
