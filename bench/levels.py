@@ -20,9 +20,12 @@ one). Single meshes: the number of scales and of symmetries, raw and
 compact.
 
 Protocol: the compact result's values were chosen looking at TUNING only
-(2D Family of bell-1 and crown-1, seed 0; the TOSCA cat 0, 1, 2 scene and
-centaur0, seed 0); its thresholds on the maps are eps_d (not tuned). Every
-row below is held out: other classes, other seeds.
+(2D Family of bell-1, crown-1 and fork-1, seeds 0, 4-6; the TOSCA cat 0, 1,
+2 scene, seed 0; centaur0, seeds 0 and 1); its thresholds on the maps are
+eps_d (not tuned). fork-1 joined the tuning set after a first held-out run
+showed thin silhouettes failing (docs/decisions.md). Every row below is held
+out: other classes, other seeds. Sections of this page measured before this
+one ran on the raw scales (the compact result did not exist).
 """
 
 from __future__ import annotations
@@ -32,8 +35,8 @@ import numpy as np
 from ._common import f2, progress, span, table
 
 GOAL = 0.5
-TUNING = {"2D": ["bell-1", "crown-1"], "3D": [("cat", [0, 1, 2])], "single": ["3d/tosca/centaur0.off"],
-          "seeds": [0]}
+TUNING = {"2D": ["bell-1", "crown-1", "fork-1"], "3D": [("cat", [0, 1, 2])], "single": ["3d/tosca/centaur0.off"],
+          "seeds": [0, 4, 5, 6], "3D seeds": [0], "single seeds": [0, 1]}
 FAMILY = ["Heart-1", "apple-1", "bottle-01", "jar-1", "cup-1", "hat-1"]
 BALLET = [("wolf", [0, 1, 2]), ("dog", [0, 1, 2])]
 SINGLE = ["3d/tosca/david0.off", "3d/tosca/gorilla1.off", "3d/tosca/horse0.off", "3d/tosca/wolf0.off",

@@ -122,3 +122,26 @@ def test_a_map_nested_in_the_best_one_is_left_out_of_its_symmetry():
     # the scene's mirror first, then object 0's own mirror (inside its extent, another isometry)
     out = _compact((_scale(30.0, _sym(np.arange(N), WHOLE, _own(0))),))
     assert len(out[0].symmetries) == 1 and out[0].symmetries[0].maps == (WHOLE,)
+
+
+def test_the_fused_mirrors_of_three_copies_are_split_into_one_symmetry_each():
+    # three copies hanging from a bar by their middles: mirroring every copy about its own middle at once
+    # is an isometry of the whole, one map whose three parts never meet (the SCM's fused clusters)
+    pos = X % 30
+    copy = (X // 30).astype(int)
+    T = np.where(copy[:, None] == copy[None, :], np.abs(pos[:, None] - pos[None, :]),
+                 np.abs(pos[:, None] - 14.5) + np.abs(pos[None, :] - 14.5)
+                 + 30.0 * np.abs(copy[:, None] - copy[None, :]))
+    fused = _map(np.arange(N), np.concatenate([o[::-1] for o in OBJECTS]), T)
+    assert fused.distortion_p90 == 0 and fused.involution_error == 0
+    raw = (_scale(20.0, _sym(np.arange(N), fused)),)
+    out = compact_scales(T, raw, h=1.0, max_distortion=0.03, max_involution=0.03)
+    assert len(out) == 1 and len(out[0].symmetries) == 3
+    for s in out[0].symmetries:
+        k = int(copy[s.samples[0]])
+        np.testing.assert_array_equal(s.samples, OBJECTS[k])
+        np.testing.assert_array_equal(s.map.target, OBJECTS[k][::-1])  # each copy onto itself, mirrored
+        assert s.map.distortion_p90 == 0 and s.map.coverage == 1.0 and s.raw == ((0, 0),)
+    # not split when asked not to
+    out = compact_scales(T, raw, h=1.0, max_distortion=0.03, max_involution=0.03, min_part=None)
+    assert len(out[0].symmetries) == 1

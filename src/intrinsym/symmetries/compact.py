@@ -24,6 +24,11 @@ torso and legs). The self-maps (:mod:`.maps`) say what each symmetry is, so:
    as a cluster, 0.89 as its map), and not as far as the isometry goes (the
    middle figure's mirror of a Family scene is the whole scene's mirror:
    without ``near`` it would be that one's repeat).
+   A domain whose parts the maps keep apart (no sample of one within two
+   spacings of another, no row from one to another) is split into one
+   symmetry per part: the SCM fuses the own mirrors of several copies at
+   one scale into one cluster (the paper's Fig. 10 limit), whose map is
+   then the three mirrors at once.
 3. **Repeats merged.** A symmetry repeats an earlier one (of a larger scale)
    when their domains overlap at IoU >= ``repeat_iou`` (or it lies inside
    the earlier one and covers half of it) and half of its rows are the
@@ -49,6 +54,8 @@ import numpy as np
 
 from ..results import Scale, Symmetry
 
+#: samples this many spacings apart are neighbours when a domain is split into the parts its maps keep apart
+LINK = 2.0
 #: share of a map's extent inside another's for it to be a fragment, and of a symmetry's domain inside a
 #: larger one's for that one to be its parent
 INSIDE = 0.8
@@ -56,9 +63,14 @@ INSIDE = 0.8
 #: rule maps.py uses for repeats (half of the common sources' images within 2 h)
 AGREE = 0.5
 SAME = 2.0
-#: share of rows that must agree for a symmetry to repeat another: stricter than for a fragment, as on a
-#: thin figure a copy-to-copy translation and the scene's mirror agree near each figure's axis
-REPEAT_AGREE = 0.8
+#: share of rows that must agree for a symmetry to repeat another
+REPEAT_AGREE = 0.5
+#: share of rows two maps share to be one: a repeat's maps below it are kept beside the ones it repeats
+#: (on a thin figure a copy-to-copy translation and the scene's mirror agree near each figure's axis:
+#: 0.78 of the rows on the generated two-figure mesh)
+SAME_MAP = 0.9
+#: maps of one compact symmetry at most (the maps' own ``max_maps``)
+MAX_MAPS = 4
 #: a symmetry inside another that covers this share of it is the other found again
 HALF = 0.5
 
@@ -164,6 +176,66 @@ def _entry_of(D, sym, key, scale, h, max_distortion, max_involution, sibling_wid
     return _Entry(dom, [maps[i] for i in group], [images[i] for i in group], sym.coverage, (key,), scale)
 
 
+def _parts(D, entry, h, min_part):
+    """The entry split into the parts of its domain that its maps keep apart, or [entry].
+
+    Samples within ``LINK`` spacings of each other, and each sample and its
+    image, are linked; the connected groups of the domain are independent
+    symmetries when there are several of at least ``min_part`` samples: the
+    SCM fuses the own mirrors of three copies of one object at one scale into
+    one cluster (the paper's Fig. 10 limit), and their maps, each copy onto
+    itself, then make one map of three parts that never meet.
+    """
+    from scipy.sparse import coo_matrix
+    from scipy.sparse.csgraph import connected_components
+
+    dom = entry.domain
+    n = len(D)
+    local = np.full(n, -1, np.int64)
+    local[dom] = np.arange(len(dom))
+    r, c = np.nonzero(D[np.ix_(dom, dom)] <= LINK * h)
+    rows, cols = [r], [c]
+    for g in entry.images:
+        x = dom[g[dom] >= 0]
+        y = local[g[x]]
+        ok = y >= 0
+        rows.append(local[x[ok]])
+        cols.append(y[ok])
+    rows, cols = np.concatenate(rows), np.concatenate(cols)
+    k, comp = connected_components(coo_matrix((np.ones(len(rows)), (rows, cols)), shape=(len(dom),) * 2),
+                                   directed=False)
+    sizes = np.bincount(comp, minlength=k)
+    big = np.flatnonzero(sizes >= min_part)
+    if len(big) < 2:
+        return [entry]
+    out = []
+    for b in big:
+        part = dom[comp == b]
+        maps, images = [], []
+        for m in entry.maps:
+            sel = np.isin(m.source, part)
+            if sel.sum() >= 2:
+                sub = _restricted(D, m, sel, part)
+                maps.append(sub)
+                images.append(sub.image(n))
+        if maps:
+            out.append(_Entry(part, maps, images, entry.coverage, entry.raw, entry.scale))
+    return out or [entry]
+
+
+def _restricted(D, m, sel, part):
+    """A map's rows ``sel``, scored again (distortion, involution error, coverage of ``part``)."""
+    from .maps import SelfMap, involution_error, map_distortion
+
+    src, tgt = m.source[sel], m.target[sel]
+    L = float(D.max())
+    mean, p90 = map_distortion(D, src, tgt, L)
+    ok = m.confidence[sel] >= 0.5
+    return SelfMap(source=src, target=tgt, confidence=m.confidence[sel], voted=m.voted[sel], distortion_mean=mean,
+                   distortion_p90=p90, involution_error=involution_error(D, src, tgt, L),
+                   coverage=float(np.isin(part, src[ok]).mean()), reach=len(src) / len(D))
+
+
 def _repeat_of(D, entries, new, h, repeat_iou):
     """The entry that ``new`` repeats (step 3), or None.
 
@@ -185,8 +257,18 @@ def _merge_into(D, entries, new, h, repeat_iou):
     if rep is None:
         entries.append(new)
     else:
-        rep.raw = rep.raw + new.raw
-        rep.coverage = max(rep.coverage, new.coverage)
+        _absorb(D, rep, new, h)
+
+
+def _absorb(D, rep, new, h):
+    """``new`` merged into the symmetry it repeats: its raw symmetries, and its maps that are not one of
+    ``rep``'s (a copy-to-copy map beside the scene's mirror, on one domain), up to ``MAX_MAPS``."""
+    rep.raw = rep.raw + new.raw
+    rep.coverage = max(rep.coverage, new.coverage)
+    for m, g in zip(new.maps, new.images):
+        if len(rep.maps) < MAX_MAPS and explained(D, rep.images, m, h) < SAME_MAP:
+            rep.maps.append(m)
+            rep.images.append(g)
 
 
 def _fold(D, entries, h):
@@ -204,7 +286,8 @@ def _fold(D, entries, h):
 
 def compact_scales(D: np.ndarray, scales, *, h: float, max_distortion: float, max_involution: float,
                    repeat_iou: float = 0.8, level_ratio: float = 1.3,
-                   sibling_width: float = 2.0, near: float | None = 4.0) -> tuple[Scale, ...]:
+                   sibling_width: float = 2.0, near: float | None = 4.0,
+                   min_part: int | None = 20) -> tuple[Scale, ...]:
     """The compact scales (see the module's text) of raw ``scales`` (largest first, with maps).
 
     Parameters
@@ -218,6 +301,8 @@ def compact_scales(D: np.ndarray, scales, *, h: float, max_distortion: float, ma
     level_ratio : scales whose widths lie within this factor of the level's largest are one level.
     sibling_width : maps of one symmetry whose widths lie within this factor are parts of one permutation.
     near : a domain is its maps' extents within this many sample spacings of its cluster (None: all of them).
+    min_part : parts of a domain that its maps keep apart, of at least this many samples, are split into
+        symmetries of their own (None: never split).
 
     Returns
     -------
@@ -237,14 +322,15 @@ def compact_scales(D: np.ndarray, scales, *, h: float, max_distortion: float, ma
                             None if near is None else near * h)
             if new is None:
                 continue
-            # a repeat of a larger scale's symmetry is merged there, else it stays at this scale
-            rep = None
-            for lev in levels:
-                rep = rep or _repeat_of(D, lev[1], new, h, repeat_iou)
-            if rep is not None:
-                rep.raw = rep.raw + new.raw
-                continue
-            _merge_into(D, entries, new, h, repeat_iou)
+            for new in _parts(D, new, h, min_part) if min_part else [new]:
+                # a repeat of a larger scale's symmetry is merged there, else it stays at this scale
+                rep = None
+                for lev in levels:
+                    rep = rep or _repeat_of(D, lev[1], new, h, repeat_iou)
+                if rep is not None:
+                    _absorb(D, rep, new, h)
+                    continue
+                _merge_into(D, entries, new, h, repeat_iou)
         if not entries:
             continue
         if levels and levels[-1][0] <= level_ratio * sc.scale:
