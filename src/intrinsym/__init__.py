@@ -1,8 +1,8 @@
 """intrinsym: multi-scale partial intrinsic symmetry detection.
 
-An implementation of Xu, Zhang, Tagliasacchi, Liu, Li, Cohen-Or and Chen,
-*Multi-Scale Partial Intrinsic Symmetry Detection*, ACM Trans. Graph. 31(6)
-(SIGGRAPH Asia 2012). The package follows the paper's pipeline, one
+An implementation of Kai Xu, Hao Zhang, Wei Jiang, Ramsay Dyer, Zhiquan Cheng,
+Ligang Liu and Baoquan Chen, *Multi-Scale Partial Intrinsic Symmetry
+Detection*, ACM Trans. Graph. 31(6) (SIGGRAPH Asia 2012). The package follows the paper's pipeline, one
 sub-package per stage:
 
 shapes -> sampling -> distances -> voting -> scales -> symmetries -> outputs
