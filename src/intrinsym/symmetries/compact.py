@@ -170,17 +170,21 @@ def _entry_of(D, sym, key, scale, h, max_distortion, max_involution, sibling_wid
             group.append(i)
     dom = np.unique(np.concatenate([extents[i] for i in group]))
     if near is not None:
-        # where the map holds, near where the clustering put the symmetry (or its image)
-        seed = np.union1d(sym.samples, np.concatenate([m.target[np.isin(m.source, sym.samples)] for m in maps]))
-        dom = dom[D[np.ix_(dom, seed)].min(axis=1) <= near]
+        # where the map holds, near where the clustering put the symmetry (or its image); ``near`` is the
+        # sparse matrix of sample pairs within that distance
+        seed = np.zeros(len(D))
+        seed[sym.samples] = 1.0
+        for m in maps:
+            seed[m.target[np.isin(m.source, sym.samples)]] = 1.0
+        dom = dom[near[dom] @ seed > 0]
     return _Entry(dom, [maps[i] for i in group], [images[i] for i in group], sym.coverage, (key,), scale)
 
 
-def _parts(D, entry, h, min_part):
+def _parts(D, entry, h, min_part, adjacency):
     """The entry split into the parts of its domain that its maps keep apart, or [entry].
 
-    Samples within ``LINK`` spacings of each other, and each sample and its
-    image, are linked; the connected groups of the domain are independent
+    Samples within ``LINK`` spacings of each other (``adjacency``, sparse), and
+    each sample and its image, are linked; the connected groups of the domain are independent
     symmetries when there are several of at least ``min_part`` samples: the
     SCM fuses the own mirrors of three copies of one object at one scale into
     one cluster (the paper's Fig. 10 limit), and their maps, each copy onto
@@ -193,7 +197,7 @@ def _parts(D, entry, h, min_part):
     n = len(D)
     local = np.full(n, -1, np.int64)
     local[dom] = np.arange(len(dom))
-    r, c = np.nonzero(D[np.ix_(dom, dom)] <= LINK * h)
+    r, c = adjacency[dom][:, dom].nonzero()
     rows, cols = [r], [c]
     for g in entry.images:
         x = dom[g[dom] >= 0]
@@ -310,7 +314,11 @@ def compact_scales(D: np.ndarray, scales, *, h: float, max_distortion: float, ma
     (scale, symmetry) indices it stands for, ``parent`` the (scale, symmetry)
     of the compact result that contains it (or None).
     """
+    from scipy.sparse import csr_matrix
+
     slack = h / float(D.max())
+    adjacency = csr_matrix(D <= LINK * h) if min_part else None
+    within = None if near is None else csr_matrix(D <= near * h)
     max_distortion, max_involution = max_distortion + slack, max_involution + slack
     levels: list[list] = []  # [width, [entries], [raw scales]]
     for k, sc in enumerate(scales):
@@ -318,11 +326,10 @@ def compact_scales(D: np.ndarray, scales, *, h: float, max_distortion: float, ma
         for j, sym in enumerate(sc.symmetries):
             if sym.void or not sym.maps:
                 continue
-            new = _entry_of(D, sym, (k, j), sc.scale, h, max_distortion, max_involution, sibling_width,
-                            None if near is None else near * h)
+            new = _entry_of(D, sym, (k, j), sc.scale, h, max_distortion, max_involution, sibling_width, within)
             if new is None:
                 continue
-            for new in _parts(D, new, h, min_part) if min_part else [new]:
+            for new in _parts(D, new, h, min_part, adjacency) if min_part else [new]:
                 # a repeat of a larger scale's symmetry is merged there, else it stays at this scale
                 rep = None
                 for lev in levels:
