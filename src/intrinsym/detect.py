@@ -183,7 +183,7 @@ KIND_DEFAULTS = {
 PAPER = dict(DEFAULTS, tol=0.0, p_e=0.00003, p_t=0.001, pairs_per_sample=4.0, alpha_sampling="uniform",
              fresh_alpha=False, beta_radius=None, as_map=False, sigma_b=0.2, ssm_affinity="local",
              ssm_max_pairs=0, sigma_b_local=0.0, scale_min_share=0.0, scm_sigma=0.01, scm_coverage=0.9,
-             symmetry_split_quality=0.0, symmetry_split_levels=1)
+             symmetry_split_quality=0.0, symmetry_split_levels=1, compact=False)
 
 
 def resolve_parameters(kind: str, **parameters) -> dict:

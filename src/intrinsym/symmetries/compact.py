@@ -346,10 +346,10 @@ def compact_scales(D: np.ndarray, scales, *, h: float, max_distortion: float, ma
             levels[-1][2].append(sc)
         else:
             levels.append([sc.scale, entries, [sc]])
-    return _scales_of(D, levels, h)
+    return _scales_of(D, levels, h, scales)
 
 
-def _scales_of(D, levels, h) -> tuple[Scale, ...]:
+def _scales_of(D, levels, h, scales) -> tuple[Scale, ...]:
     out = []
     for width, entries, raw in levels:
         entries = _fold(D, entries, h)
@@ -357,10 +357,14 @@ def _scales_of(D, levels, h) -> tuple[Scale, ...]:
         labels = np.full(len(points), -1, np.int64)
         for j, e in enumerate(entries):  # a shared point shows the smaller, nested symmetry (as sample_labels)
             labels[np.searchsorted(points, e.domain)] = j
-        idx, first = np.unique(np.concatenate([sc.pair_indices for sc in raw]), return_index=True)
-        pairs = np.concatenate([sc.pairs for sc in raw])[first]
-        # a level of several raw scales: the median width of all their pairs (Sec. 5's scale)
-        width = float(np.median(D[pairs[:, 0], pairs[:, 1]])) if len(raw) > 1 else float(width)
+        own = np.concatenate([sc.pairs for sc in raw])
+        # a level of several raw scales: the median width of their pairs (Sec. 5's scale)
+        width = float(np.median(D[own[:, 0], own[:, 1]])) if len(raw) > 1 else float(width)
+        # its pairs: those of every raw scale it stands for, the repeats merged into it included (the
+        # body's mirror, found at nine raw scales, has the pairs of all nine)
+        stood = list({id(sc): sc for sc in raw + [scales[k] for e in entries for k, _ in e.raw]}.values())
+        idx, first = np.unique(np.concatenate([sc.pair_indices for sc in stood]), return_index=True)
+        pairs = np.concatenate([sc.pairs for sc in stood])[first]
         out.append((width, idx, pairs, points, labels, entries))
     # the hierarchy by domains: a symmetry's parent is the smallest larger one holding its domain (the
     # body's mirror holds the legs' maps, whose widths, d(x, f(x)), are the larger)
