@@ -177,7 +177,7 @@ def _family(ctx, name, seed):
                                           source=f"3 x mirrored {name}")
     res = detect(region, rng=seed, cache=False, n_samples=ctx.pick(500, 200))
     lab = _labels_2d(image, np.asarray(res.samples.positions))
-    return res, lab, diagnosis(res, *_mirror_pairs_2d(res, image, lab, 3), lab)
+    return region, res, lab, diagnosis(res, *_mirror_pairs_2d(res, image, lab, 3), lab)
 
 
 def _row(scene, kind, seed, res, lab, n, diag):
@@ -201,13 +201,9 @@ def run(ctx) -> dict:
             continue
         for seed in ctx.pick(SEEDS, SEEDS[:1]):
             progress(f"levels: 2D Family {name}, seed {seed}")
-            res, lab, diag = _family(ctx, name, seed)
+            region, res, lab, diag = _family(ctx, name, seed)
             rows.append(_row(f"2D Family, 3 x {name}", "2D", seed, res, lab, 3, diag))
             if not figures and _render_installed():
-                from intrinsym.shapes.compose import region_copies_on_base
-                from intrinsym.shapes.region2d import image_mask
-
-                region, _ = region_copies_on_base(mirrored(image_mask(ctx.path(f"2d/mpeg7/{name}.gif"))), 3)
                 figures.append({"shape": f"2D Family, 3 x {name}, seed {seed}",
                                 **overview(ctx, region, res, "family")})
     for cls, poses in ctx.pick(BALLET, [("cat", [0, 1, 2])]):

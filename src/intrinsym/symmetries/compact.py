@@ -54,6 +54,8 @@ import numpy as np
 
 from ..results import Scale, Symmetry
 
+#: a map's row counts (in its extent, width and agreement) at this confidence, the maps' own threshold
+CONFIDENT = 0.5
 #: samples this many spacings apart are neighbours when a domain is split into the parts its maps keep apart
 LINK = 2.0
 #: share of a map's extent inside another's for it to be a fragment, and of a symmetry's domain inside a
@@ -75,7 +77,7 @@ MAX_MAPS = 4
 HALF = 0.5
 
 
-def extent(m, min_confidence: float = 0.5) -> np.ndarray:
+def extent(m, min_confidence: float = CONFIDENT) -> np.ndarray:
     """The samples a map holds on: its sources mapped with confidence and their images."""
     ok = m.confidence >= min_confidence
     return np.union1d(m.source[ok], m.target[ok])
@@ -87,7 +89,7 @@ def consistent(m, max_distortion: float, max_involution: float) -> bool:
     return bool(m.distortion_p90 <= max_distortion and (np.isnan(inv) or inv <= max_involution))
 
 
-def explained(D: np.ndarray, images: list, m, h: float, min_confidence: float = 0.5) -> float:
+def explained(D: np.ndarray, images: list, m, h: float, min_confidence: float = CONFIDENT) -> float:
     """Share of ``m``'s confident rows that one of ``images`` (image arrays of other maps) also makes.
 
     A row x -> y is made by an image array g when g[x] lies within
@@ -119,9 +121,9 @@ def _inside(a: np.ndarray, b: np.ndarray) -> float:
 class _Entry:
     """A symmetry of the compact result while it is built."""
 
-    def __init__(self, domain, maps, images, coverage, raw, scale):
+    def __init__(self, domain, maps, images, coverage, raw):
         self.domain, self.maps, self.images = domain, maps, images
-        self.coverage, self.raw, self.scale = coverage, raw, scale
+        self.coverage, self.raw = coverage, raw
 
 
 def _kept_maps(D, sym, h, max_distortion, max_involution):
@@ -144,11 +146,11 @@ def _kept_maps(D, sym, h, max_distortion, max_involution):
 
 def width(D, m) -> float:
     """A map's median geodesic width d(x, f(x)) over its confident rows."""
-    ok = m.confidence >= 0.5
+    ok = m.confidence >= CONFIDENT
     return float(np.median(D[m.source[ok], m.target[ok]])) if ok.any() else 0.0
 
 
-def _entry_of(D, sym, key, scale, h, max_distortion, max_involution, sibling_width, near):
+def _entry_of(D, sym, key, h, max_distortion, max_involution, sibling_width, near):
     """A raw symmetry's candidate: its best kept map and the other parts of a permutation, or None.
 
     Several maps of one symmetry are the transpositions of a symmetry of
@@ -177,10 +179,10 @@ def _entry_of(D, sym, key, scale, h, max_distortion, max_involution, sibling_wid
         for m in maps:
             seed[m.target[np.isin(m.source, sym.samples)]] = 1.0
         dom = dom[near[dom] @ seed > 0]
-    return _Entry(dom, [maps[i] for i in group], [images[i] for i in group], sym.coverage, (key,), scale)
+    return _Entry(dom, [maps[i] for i in group], [images[i] for i in group], sym.coverage, (key,))
 
 
-def _parts(D, entry, h, min_part, adjacency):
+def _parts(D, entry, h, min_part, adjacency, L):
     """The entry split into the parts of its domain that its maps keep apart, or [entry].
 
     Samples within ``LINK`` spacings of each other (``adjacency``, sparse), and
@@ -219,22 +221,21 @@ def _parts(D, entry, h, min_part, adjacency):
         for m in entry.maps:
             sel = np.isin(m.source, part)
             if sel.sum() >= 2:
-                sub = _restricted(D, m, sel, part)
+                sub = _restricted(D, m, sel, part, L)
                 maps.append(sub)
                 images.append(sub.image(n))
         if maps:
-            out.append(_Entry(part, maps, images, entry.coverage, entry.raw, entry.scale))
+            out.append(_Entry(part, maps, images, entry.coverage, entry.raw))
     return out or [entry]
 
 
-def _restricted(D, m, sel, part):
+def _restricted(D, m, sel, part, L):
     """A map's rows ``sel``, scored again (distortion, involution error, coverage of ``part``)."""
     from .maps import SelfMap, involution_error, map_distortion
 
     src, tgt = m.source[sel], m.target[sel]
-    L = float(D.max())
     mean, p90 = map_distortion(D, src, tgt, L)
-    ok = m.confidence[sel] >= 0.5
+    ok = m.confidence[sel] >= CONFIDENT
     return SelfMap(source=src, target=tgt, confidence=m.confidence[sel], voted=m.voted[sel], distortion_mean=mean,
                    distortion_p90=p90, involution_error=involution_error(D, src, tgt, L),
                    coverage=float(np.isin(part, src[ok]).mean()), reach=len(src) / len(D))
@@ -256,10 +257,11 @@ def _repeat_of(D, entries, new, h, repeat_iou):
     return None
 
 
-def _merge_into(D, entries, new, h, repeat_iou):
+def _merge_into(D, entries, new, h, repeat_iou, home=None):
+    """``new`` into the entry of ``entries`` it repeats, else appended to ``home`` (default ``entries``)."""
     rep = _repeat_of(D, entries, new, h, repeat_iou)
     if rep is None:
-        entries.append(new)
+        (entries if home is None else home).append(new)
     else:
         _absorb(D, rep, new, h)
 
@@ -316,7 +318,8 @@ def compact_scales(D: np.ndarray, scales, *, h: float, max_distortion: float, ma
     """
     from scipy.sparse import csr_matrix
 
-    slack = h / float(D.max())
+    L = float(D.max())
+    slack = h / L
     adjacency = csr_matrix(D <= LINK * h) if min_part else None
     within = None if near is None else csr_matrix(D <= near * h)
     max_distortion, max_involution = max_distortion + slack, max_involution + slack
@@ -326,18 +329,12 @@ def compact_scales(D: np.ndarray, scales, *, h: float, max_distortion: float, ma
         for j, sym in enumerate(sc.symmetries):
             if sym.void or not sym.maps:
                 continue
-            new = _entry_of(D, sym, (k, j), sc.scale, h, max_distortion, max_involution, sibling_width, within)
+            new = _entry_of(D, sym, (k, j), h, max_distortion, max_involution, sibling_width, within)
             if new is None:
                 continue
-            for new in _parts(D, new, h, min_part, adjacency) if min_part else [new]:
-                # a repeat of a larger scale's symmetry is merged there, else it stays at this scale
-                rep = None
-                for lev in levels:
-                    rep = rep or _repeat_of(D, lev[1], new, h, repeat_iou)
-                if rep is not None:
-                    _absorb(D, rep, new, h)
-                    continue
-                _merge_into(D, entries, new, h, repeat_iou)
+            for new in _parts(D, new, h, min_part, adjacency, L) if min_part else [new]:
+                # a repeat of a larger scale's symmetry (or of this one's) is merged there
+                _merge_into(D, [e for lev in levels for e in lev[1]] + entries, new, h, repeat_iou, entries)
         if not entries:
             continue
         if levels and levels[-1][0] <= level_ratio * sc.scale:
@@ -369,7 +366,7 @@ def _scales_of(D, levels, h, scales) -> tuple[Scale, ...]:
     # the hierarchy by domains: a symmetry's parent is the smallest larger one holding its domain (the
     # body's mirror holds the legs' maps, whose widths, d(x, f(x)), are the larger)
     flat = [(len(e.domain), k, j, e.domain) for k, o in enumerate(out) for j, e in enumerate(o[5])]
-    scales = []
+    result = []
     for k, (width, idx, pairs, points, labels, entries) in enumerate(out):
         syms = []
         for j, e in enumerate(entries):
@@ -378,9 +375,9 @@ def _scales_of(D, levels, h, scales) -> tuple[Scale, ...]:
             parent = min(holders)[1:] if holders else None
             syms.append(Symmetry(samples=e.domain, void=False, coverage=int(e.coverage), maps=tuple(e.maps),
                                  raw=tuple(e.raw), parent=parent))
-        scales.append(Scale(scale=width, pair_indices=idx, pairs=pairs, points=points, labels=labels,
+        result.append(Scale(scale=width, pair_indices=idx, pairs=pairs, points=points, labels=labels,
                             symmetries=tuple(syms)))
-    return tuple(scales)
+    return tuple(result)
 
 
 __all__ = ["compact_scales", "consistent", "explained", "extent"]
