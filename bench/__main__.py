@@ -39,6 +39,7 @@ SECTIONS = [
     ("preprocessing", "Pre-processing of meshes: repair, fusing, voxelising"),
     ("maps", "Self-maps against ground truth, beside a functional-map baseline"),
     ("levels", "Every level of symmetry: the compact result on held-out scenes"),
+    ("boundaries", "Crisp domains: the segmentation enhancement against human cuts"),
     ("ablations", "Ablations"),
 ]
 NAMES = [name for name, _ in SECTIONS]

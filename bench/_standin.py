@@ -80,6 +80,11 @@ def write_standin_data(root) -> Path:
     (gt / "shrec07_sym/1.vts").write_text("".join(f"{v} {V[v, 0]:.6f} {V[v, 1]:.6f} {V[v, 2]:.6f}\n"
                                                   for v in points))
     (gt / "shrec07_sym/class01_human.sym.info").write_text(sym)
+    # two "annotators" of the figure-on-a-bar: figure against bar, and head (above z = 16) on its own
+    centroid_z = V[F].mean(axis=1)[:, 2]
+    (gt / "psb_seg/1").mkdir(parents=True, exist_ok=True)
+    np.savetxt(gt / "psb_seg/1/1_0.seg", (centroid_z > 2.0).astype(int), fmt="%d")
+    np.savetxt(gt / "psb_seg/1/1_1.seg", (centroid_z > 2.0).astype(int) + (centroid_z > 16.0), fmt="%d")
     _write_off(root / "3d/kids/0001.null.0.off", V, F)
     (gt / "kids").mkdir(parents=True, exist_ok=True)
     np.savetxt(gt / "kids/kids_sym_0based.txt", mirror, fmt="%d")

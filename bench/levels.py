@@ -44,6 +44,10 @@ SINGLE = ["3d/tosca/david0.off", "3d/tosca/gorilla1.off", "3d/tosca/horse0.off",
 #: overview figures (the tuning meshes among them are drawn, not counted)
 FIGURES = ["3d/tosca/centaur0.off", "3d/tosca/michael0.off", "3d/tosca/cat0.off", "3d/psb_shrec07/121.off"]
 SEEDS = [1, 2, 3]
+#: the compact result's defaults whose +-10% change is measured (issue 17: a change that loses more than a
+#: tenth of a headline number is a fragility)
+FRAGILE = ["map_max_distortion", "map_max_involution", "repeat_iou", "level_ratio", "domain_near"]
+FACTORS = (0.9, 1.1)
 
 
 def mirrored(mask):
@@ -166,6 +170,32 @@ def _render_installed() -> bool:
     return all(importlib.util.find_spec(m) is not None for m in ("matplotlib", "pyvista"))
 
 
+def variants(shape, res) -> dict:
+    """The compact scales again from the same raw scales with each of FRAGILE scaled by each of FACTORS."""
+    from intrinsym.distances import intrinsic_distances
+    from intrinsym.symmetries.compact import compact_scales
+
+    D = np.asarray(intrinsic_distances(shape, res.samples, cache=True).matrix)
+    p = res.parameters
+
+    def again(q):
+        return compact_scales(D, res.raw_scales, h=res.samples.spacing, max_distortion=q["map_max_distortion"],
+                              max_involution=q["map_max_involution"], repeat_iou=q["repeat_iou"],
+                              level_ratio=q["level_ratio"], near=q["domain_near"])
+
+    same = again(p)  # the defaults again: the distances are the run's own
+    assert [[s.samples.tolist() for s in sc.symmetries] for sc in same] == \
+        [[s.samples.tolist() for s in sc.symmetries] for sc in res.scales]
+    out = {}
+    for name in FRAGILE:
+        for f in FACTORS:
+            q = {k: p[k] for k in FRAGILE}
+            q[name] = min(q[name] * f, 1.0) if name == "repeat_iou" else max(q[name] * f, 1.0) \
+                if name == "level_ratio" else q[name] * f
+            out[f"{name} x{f}"] = again(q)
+    return out
+
+
 def _family(ctx, name, seed):
     from intrinsym.detect import detect
     from intrinsym.shapes.compose import region_copies_on_base
@@ -175,15 +205,16 @@ def _family(ctx, name, seed):
 
     region, image = region_copies_on_base(mirrored(image_mask(ctx.path(f"2d/mpeg7/{name}.gif"))), 3,
                                           source=f"3 x mirrored {name}")
-    res = detect(region, rng=seed, cache=False, n_samples=ctx.pick(500, 200))
+    res = detect(region, rng=seed, cache=True, n_samples=ctx.pick(500, 200))
     lab = _labels_2d(image, np.asarray(res.samples.positions))
     return region, res, lab, diagnosis(res, *_mirror_pairs_2d(res, image, lab, 3), lab)
 
 
-def _row(scene, kind, seed, res, lab, n, diag):
+def _row(scene, kind, seed, shape, res, lab, n, diag):
     g, obj = level_scores(res.scales, lab, n)
     rg, robj = level_scores(res.raw_scales, lab, n)
-    return {"scene": scene, "kind": kind, "seed": seed, "group": g, "objects": obj, "raw_group": rg,
+    var = {k: dict(zip(("group", "objects"), level_scores(v, lab, n))) for k, v in variants(shape, res).items()}
+    return {"scene": scene, "kind": kind, "seed": seed, "group": g, "objects": obj, "raw_group": rg, "variants": var,
             "raw_objects": robj, "scales": len(res.scales), "raw_scales": len(res.raw_scales),
             "symmetries": sum(len(sc.symmetries) for sc in res.scales),
             "raw_symmetries": sum(not s.void for sc in res.raw_scales for s in sc.symmetries),
@@ -202,7 +233,7 @@ def run(ctx) -> dict:
         for seed in ctx.pick(SEEDS, SEEDS[:1]):
             progress(f"levels: 2D Family {name}, seed {seed}")
             region, res, lab, diag = _family(ctx, name, seed)
-            rows.append(_row(f"2D Family, 3 x {name}", "2D", seed, res, lab, 3, diag))
+            rows.append(_row(f"2D Family, 3 x {name}", "2D", seed, region, res, lab, 3, diag))
             if not figures and _render_installed():
                 figures.append({"shape": f"2D Family, 3 x {name}, seed {seed}",
                                 **overview(ctx, region, res, "family")})
@@ -216,11 +247,11 @@ def run(ctx) -> dict:
         truth = ctx.has(f"groundtruth/tosca/{cls}.pid") and ctx.has(f"groundtruth/tosca/{cls}.sym.info")
         for seed in ctx.pick(SEEDS[:2], SEEDS[:1]):
             progress(f"levels: 3D Ballet {cls} {poses}, seed {seed}")
-            res = detect(mesh, n_samples=ctx.pick(3000, 400), rng=seed, cache=False)
+            res = detect(mesh, n_samples=ctx.pick(3000, 400), rng=seed, cache=True)
             lab = face_labels[np.asarray(res.samples.face)]
             diag = diagnosis(res, *_feature_pairs_3d(ctx, res, mesh, face_labels, cls, len(meshes),
                                                      len(meshes[0].vertices), attach), lab) if truth else []
-            rows.append(_row(f"3D Ballet, {cls} poses {', '.join(map(str, poses))}", "3D", seed, res, lab,
+            rows.append(_row(f"3D Ballet, {cls} poses {', '.join(map(str, poses))}", "3D", seed, mesh, res, lab,
                              len(meshes), diag))
     single = []
     drawn = ctx.pick(FIGURES, []) if _render_installed() else []
@@ -238,13 +269,50 @@ def run(ctx) -> dict:
         single.append({"mesh": rel, "scales": len(res.scales), "raw_scales": len(res.raw_scales),
                        "symmetries": sum(len(sc.symmetries) for sc in res.scales),
                        "raw_symmetries": sum(not s.void for sc in res.raw_scales for s in sc.symmetries),
-                       "compact_s": res.timings.get("compact", 0.0)})
-    return {"rows": rows, "single": single, "figures": figures, "tuning": TUNING, "goal": GOAL}
+                       "compact_s": res.timings.get("compact", 0.0),
+                       "variants": {k: len(v) for k, v in variants(mesh, res).items()}})
+    return {"rows": rows, "single": single, "figures": figures, "tuning": TUNING, "goal": GOAL,
+            "fragile": FRAGILE, "factors": FACTORS}
 
 
 def _share(rows, key):
     vals = [o for r in rows for o in r[key]]
     return f"{sum(v >= GOAL for v in vals)}/{len(vals)}" if vals else "-"
+
+
+def _headline(rows, single, key=None):
+    """(objects found share, group found share, median single-mesh scales) of the defaults or a variant."""
+    pick = (lambda r: r) if key is None else (lambda r: r["variants"][key])
+    objs = [o for r in rows for o in pick(r)["objects"]]
+    groups = [pick(r)["group"] for r in rows]
+    scales = [s["scales"] if key is None else s["variants"][key] for s in single]
+    return (np.mean([o >= GOAL for o in objs]) if objs else None, np.mean([g >= GOAL for g in groups])
+            if groups else None, float(np.median(scales)) if scales else None)
+
+
+def _fragility(res) -> list[str]:
+    rows, single = res["rows"], res["single"]
+    if not all("variants" in r for r in rows + single) or not (rows or single):
+        return []
+    base = _headline(rows, single)
+    body, fragile = [], []
+    for name in res["fragile"]:
+        for f in res["factors"]:
+            key = f"{name} x{f}"
+            o, g, m = _headline(rows, single, key)
+            lost = [what for what, b, v, worse in (("objects", base[0], o, lambda b, v: v < 0.9 * b),
+                                                   ("group", base[1], g, lambda b, v: v < 0.9 * b),
+                                                   ("scales", base[2], m, lambda b, v: v > 1.1 * b))
+                    if b is not None and v is not None and worse(b, v)]
+            fragile += [f"{key} ({', '.join(lost)})"] if lost else []
+            body.append([key, f2(o), f2(g), f2(m, 1), ", ".join(lost) or "-"])
+    return ["**Fragility** (issue 17): the compact result's defaults scaled by 0.9 and 1.1 one at a time, the same "
+            "raw scales compacted again; headline numbers over the held-out runs above (objects found share, "
+            f"group found share, median scales of the single meshes). Defaults: {f2(base[0])}, {f2(base[1])}, "
+            f"{f2(base[2], 1)}. A change that loses more than a tenth of one is a fragility.", "",
+            table(["default x factor", "objects found", "group found", "median scales", "loses a tenth of"], body,
+                  "lrrrl"), "",
+            f"- Fragile: {'; '.join(fragile)}." if fragile else "- No default is fragile by this measure.", ""]
 
 
 def render(res: dict, ctx, figures) -> str:
@@ -294,6 +362,7 @@ def render(res: dict, ctx, figures) -> str:
                         f2(s["compact_s"])] for s in single], "lrrrrr"), "",
                 f"- Median scales: {np.median([s['scales'] for s in single]):.0f} compact, "
                 f"{np.median([s['raw_scales'] for s in single]):.0f} raw (goal: <= 6).", ""]
+    out += _fragility(res)
     for f in res.get("figures", []):
         out += [f"**{f['shape']}**, the compact scales (largest first; a symmetry's parent as scale.symmetry):",
                 "", f"![overview]({figures}/{f['figure']})", "", *[f"- {c}" for c in f["caption"]], ""]

@@ -96,7 +96,9 @@ def test_detect_cli_writes_both_files_and_a_summary(tmp_path, capsys):
     (["--sigma-b", "0"], "sigma_b must be a positive"),
     (["--tol", "-1"], "tol must be >= 0"),
     (["-n", "1"], "at least 2"),
-], ids=["eps_d zero", "eps_d negative", "p_e zero", "p_t above 1", "sigma_b zero", "tol negative", "one sample"])
+    (["--snap-reach", "-2"], "snap_reach must be a positive number"),
+], ids=["eps_d zero", "eps_d negative", "p_e zero", "p_t above 1", "sigma_b zero", "tol negative", "one sample",
+        "snap_reach negative"])
 def test_bad_parameters_are_one_line_errors(argv, pattern, tmp_path, capsys):
     code = main(["demo", "--out", str(tmp_path / "o"), *argv])
     err = capsys.readouterr().err
@@ -123,13 +125,18 @@ def test_bad_parameters_are_one_line_errors(argv, pattern, tmp_path, capsys):
                                          ({"domain_near": float("nan")}, "domain_near must be a positive"),
                                          ({"repeat_iou": 0}, "repeat_iou must be a fraction"),
                                          ({"level_ratio": 0.5}, "level_ratio must be a number >= 1"),
-                                         ({"self_maps": False}, "compact=True needs self_maps=True")],
+                                         ({"self_maps": False}, "compact=True needs self_maps=True"),
+                                         ({"minima_radius": 0}, "minima_radius must be a positive number"),
+                                         ({"minima_depth": -1}, "minima_depth must be a positive number"),
+                                         ({"snap_reach": float("inf")}, "snap_reach must be a positive number"),
+                                         ({"minima_min_area": 1.0}, "minima_min_area must be a fraction")],
                          ids=["scale_min_share 1", "map_agreement 0", "symmetry_split_quality 1.5",
                               "symmetry_split_levels 0", "ssm_max_pairs negative", "sigma_b_local negative",
                               "pairs_per_sample negative", "unknown ssm_affinity", "unknown alpha_sampling",
                               "unknown voting_scheme", "unknown profile", "map_anchors 0", "max_maps 1.5",
                               "map_min_coverage 1.5", "map_max_distortion 0", "map_max_involution negative",
-                              "domain_near NaN", "repeat_iou 0", "level_ratio below 1", "compact without maps"])
+                              "domain_near NaN", "repeat_iou 0", "level_ratio below 1", "compact without maps",
+                              "minima_radius 0", "minima_depth negative", "snap_reach infinite", "minima_min_area 1"])
 def test_bad_api_parameters(scene, kw, pattern):
     with pytest.raises(InputError, match=pattern):
         detect(scene, n_samples=50, rng=0, cache=False, **kw)

@@ -127,20 +127,32 @@ def test_written_result_keeps_labels_and_coloured_meshes_that_load_back(tmp_path
     res = detect(mesh, n_samples=400, rng=0, cache=False)
     write_result(res, tmp_path / "out", shape=mesh)
     arrays = np.load(tmp_path / "out" / "result.npz")
-    labels = arrays["vertex_labels"]
-    assert labels.shape == (len(res.scales), len(mesh.vertices))
-    np.testing.assert_array_equal(labels, shape_labels(mesh, res).labels)
+    labels, enhanced = arrays["vertex_labels"], arrays["vertex_enhanced_labels"]
+    assert labels.shape == enhanced.shape == (len(res.scales), len(mesh.vertices))
+    again = shape_labels(mesh, res)
+    np.testing.assert_array_equal(labels, again.labels)
+    np.testing.assert_array_equal(enhanced, again.enhanced)
+    np.testing.assert_array_equal(arrays["vertex_segments"], again.segments)
     for k, scale in enumerate(res.scales):
         ply = trimesh.load(tmp_path / "out" / "meshes" / f"scale_{k:02d}.ply", process=False)
         np.testing.assert_allclose(ply.vertices, mesh.vertices, atol=1e-6)
-        got = np.asarray(ply.metadata["_ply_raw"]["vertex"]["data"]["label"]).ravel()
-        np.testing.assert_array_equal(got, labels[k])
-        colors = np.asarray(ply.visual.vertex_colors)[:, :3]
-        np.testing.assert_array_equal(colors, label_colors(labels[k], [s.void for s in scale.symmetries]))
+        data = ply.metadata["_ply_raw"]["vertex"]["data"]
+        np.testing.assert_array_equal(np.asarray(data["label"]).ravel(), labels[k])
+        np.testing.assert_array_equal(np.asarray(data["enhanced_label"]).ravel(), enhanced[k])
+        colors = np.asarray(ply.visual.vertex_colors)[:, :3]  # the enhanced labels are the ones shown
+        np.testing.assert_array_equal(colors, label_colors(enhanced[k], [s.void for s in scale.symmetries]))
         # as many distinct symmetry colours as non-void symmetries that own a vertex
-        owned = {int(v) for v in np.unique(labels[k]) if v >= 0 and not scale.symmetries[v].void}
+        owned = {int(v) for v in np.unique(enhanced[k]) if v >= 0 and not scale.symmetries[v].void}
         distinct = {tuple(c) for c in np.unique(colors, axis=0)} - {tuple(REST), tuple(VOID)}
         assert len(distinct) == len(owned)
+
+
+def test_no_enhance_flag_writes_only_the_raw_labels(tmp_path):
+    from intrinsym.cli import main
+
+    assert main(["demo", "--out", str(tmp_path / "d"), "-n", "200", "-q", "--no-enhance"]) == 0
+    files = np.load(tmp_path / "d" / "result.npz").files
+    assert "pixel_labels" in files and "pixel_enhanced_labels" not in files and "pixel_segments" not in files
 
 
 def test_demo_result_holds_pixel_labels(tmp_path):
@@ -160,6 +172,15 @@ def test_demo_result_holds_pixel_labels(tmp_path):
     inside = near[under] >= 0
     assert inside.mean() > 0.8
     np.testing.assert_array_equal(near[under][inside], np.arange(len(pos))[inside])
+    # the enhanced labels: outside where the raw ones are, each pixel in a minima-rule segment, and the
+    # raw boundary moved only where segments are: a segment that changed holds one label now
+    enh, seg = arrays["pixel_enhanced_labels"], arrays["pixel_segments"]
+    np.testing.assert_array_equal(enh == OUTSIDE, lab == OUTSIDE)
+    np.testing.assert_array_equal(seg < 0, lab[0] == OUTSIDE)
+    assert seg.max() >= 3  # the three figures on the base are cut from it at least
+    for k in range(len(lab)):
+        for s in np.unique(seg[enh[k] != lab[k]]):
+            assert len(np.unique(enh[k][seg == s])) == 1
 
 
 def test_pair_recall_counts_ground_truth_pairs_a_detected_pair_matches():

@@ -114,6 +114,12 @@ def _detection_options(p: argparse.ArgumentParser) -> None:
                         f"(default {D['symmetry_split_levels']}; 1: one split, as ZP)")
     g.add_argument("--no-translation-bound", action="store_false", default=S, dest="translation_bound",
                    help="SCM without the translation upper bound")
+    g.add_argument("--no-enhance", action="store_false", default=S, dest="enhance",
+                   help="labels of the whole shape without the segmentation enhancement (Sec. 7): only the raw "
+                        "ones in result.npz, the figures and the PLY meshes")
+    g.add_argument("--snap-reach", type=_float, default=S,
+                   help=f"segmentation enhancement: how far (sample spacings) a symmetry's boundary may move "
+                        f"onto a minima-rule segment's (default {D['snap_reach']})")
     _distance_options(p)
     p.add_argument("--figures", action="store_true",
                    help="also write DIR/figures/: a PNG per scale, an overview strip, the pairs and some "
@@ -178,7 +184,7 @@ def _largest_blob_option(p: argparse.ArgumentParser) -> None:
 _FLAG_PARAMETERS = ("eps_d", "p_e", "p_t", "pairs_per_sample", "alpha_sampling", "voting_scheme", "min_width",
                     "tol", "n_bins", "sigma_b", "profile", "sigma_b_local", "ssm_affinity", "ssm_max_pairs",
                     "scale_min_share", "scm_sigma", "scm_coverage", "symmetry_split_quality", "symmetry_split_levels",
-                    "translation_bound")
+                    "translation_bound", "enhance", "snap_reach")
 
 
 def _check_render_installed(args) -> None:

@@ -152,6 +152,21 @@ DEFAULTS = dict(
     repeat_iou=0.8,
     level_ratio=1.3,
     domain_near=4.0,
+    # the segmentation enhancement (Sec. 7; segmentation/): a minima-rule over-segmentation and each
+    # scale's per-vertex / per-pixel labels snapped to it where their boundary is within snap_reach
+    # sample spacings of a segment's edge. Meshes: curvature over minima_radius sqrt(area), creases
+    # where the concavity passes minima_depth, segments of at least minima_min_area of the area;
+    # regions: the contour smoothed over minima_radius sqrt(area), cuts at concave points deeper than
+    # contour_depth, segments of at least contour_min_area. Applied to the labels of the whole shape
+    # (result.npz, figures); the raw labels are kept beside them. Chosen on PSB 2, 125, 182
+    # (docs/decisions.md, "Crisp domains").
+    enhance=True,
+    minima_radius=0.02,
+    minima_depth=0.7,
+    minima_min_area=0.002,
+    contour_depth=0.1,
+    contour_min_area=0.01,
+    snap_reach=3.0,
     max_rounds=20000,
 )
 
@@ -245,6 +260,12 @@ def _check_parameters(p: dict) -> None:
         raise InputError(f"repeat_iou must be a fraction in (0, 1], got {p['repeat_iou']!r}")
     if not (np.isfinite(p["level_ratio"]) and p["level_ratio"] >= 1):
         raise InputError(f"level_ratio must be a number >= 1, got {p['level_ratio']!r}")
+    for name in ("minima_radius", "minima_depth", "contour_depth", "snap_reach"):
+        if not (np.isfinite(p[name]) and p[name] > 0):
+            raise InputError(f"{name} must be a positive number, got {p[name]!r}")
+    for name in ("minima_min_area", "contour_min_area"):
+        if not (0 < p[name] < 1):
+            raise InputError(f"{name} must be a fraction in (0, 1), got {p[name]!r}")
     if p["compact"] and not p["self_maps"]:
         raise InputError("compact=True needs self_maps=True (the compact result is built from the maps)")
     if p["map_reach"] not in ("shape", "domain"):

@@ -11,10 +11,19 @@ the straight segment leaves the shape and the label jumps across. The graph
 distance overestimates the geodesic (at most 8% on the 8-connected grid, by
 the edge lengths' spread on a mesh), which moves the cell borders between
 samples by a fraction of a sample spacing, never across a gap.
+
+Those labels are the samples' cells: a boundary runs wherever two samples'
+cells meet, up to a few spacings off the crease a person would cut at, with
+specks of one symmetry inside another. The paper's segmentation enhancement
+(Sec. 7) snaps them to a minima-rule over-segmentation of the shape
+(:mod:`intrinsym.segmentation`); both are kept (``labels`` and
+``enhanced``).
 """
 
 from __future__ import annotations
 
+import logging
+import time
 from dataclasses import dataclass
 
 import numpy as np
@@ -22,6 +31,8 @@ import scipy.sparse as sp
 from scipy.sparse.csgraph import dijkstra
 
 __all__ = ["ShapeLabels", "sample_labels", "samples_within", "shape_labels"]
+
+logger = logging.getLogger("intrinsym")
 
 #: Label of an element whose nearest sample is in no symmetry of the scale.
 NOT_IN_SCALE = -1
@@ -45,6 +56,10 @@ class ShapeLabels:
         :data:`OUTSIDE`.
     grid_origin, grid_step, grid_shape : pixels only: pixel (row r, column c)
         is centred at ``grid_origin + (c, r) * grid_step``.
+    segments : (E,) int32, the minima-rule over-segmentation (Sec. 7;
+        :mod:`intrinsym.segmentation`), -1 outside; None when not enhanced.
+    enhanced : (n_scales, E) int32, ``labels`` snapped to ``segments`` (the
+        paper's segmentation enhancement); None when not enhanced.
     """
 
     element: str
@@ -53,12 +68,19 @@ class ShapeLabels:
     grid_origin: tuple | None = None
     grid_step: float | None = None
     grid_shape: tuple | None = None
+    segments: np.ndarray | None = None
+    enhanced: np.ndarray | None = None
 
-    def raster(self, scale: int) -> np.ndarray:
-        """The labels of one scale as a (rows, columns) image (pixels only)."""
+    @property
+    def best(self) -> np.ndarray:
+        """The labels to show: ``enhanced`` when there are, else ``labels``."""
+        return self.labels if self.enhanced is None else self.enhanced
+
+    def raster(self, scale: int, *, enhanced: bool = False) -> np.ndarray:
+        """The labels of one scale as a (rows, columns) image (pixels only; ``enhanced``: the snapped ones)."""
         if self.element != "pixel":
             raise ValueError("raster() is for 2D regions; mesh labels are per vertex")
-        return self.labels[scale].reshape(self.grid_shape)
+        return (self.best if enhanced else self.labels)[scale].reshape(self.grid_shape)
 
 
 def sample_labels(result) -> np.ndarray:
@@ -182,14 +204,53 @@ def shape_labels(shape, result, *, grid_step: float | None = None, radius: float
         own = np.flatnonzero(per_sample[k] >= 0)
         near = on_elements(_nearest(graph, n_el + own, limit))
         labels[k, near >= 0] = per_sample[k, near[near >= 0]]
+    segments, enhanced = _enhance(shape, result, labels, graph[:n_el, :n_el], grid)
     if shape.kind == "mesh":
-        return ShapeLabels("vertex", nearest, labels)
+        return ShapeLabels("vertex", nearest, labels, segments=segments, enhanced=enhanced)
     inside, origin, step, (rows, cols) = grid
     full_nearest = np.full(rows * cols, -1, np.int64)
     full_nearest[inside] = nearest
-    full = np.full((len(result.scales), rows * cols), OUTSIDE, np.int32)
-    full[:, inside] = labels
-    return ShapeLabels("pixel", full_nearest, full, grid_origin=origin, grid_step=step, grid_shape=(rows, cols))
+
+    def on_grid(a, fill):
+        if a is None:
+            return None
+        out = np.full(a.shape[:-1] + (rows * cols,), fill, np.int32)
+        out[..., inside] = a
+        return out
+
+    return ShapeLabels("pixel", full_nearest, on_grid(labels, OUTSIDE), grid_origin=origin, grid_step=step,
+                       grid_shape=(rows, cols), segments=on_grid(segments, -1), enhanced=on_grid(enhanced, OUTSIDE))
+
+
+def _enhance(shape, result, labels, adjacency, grid):
+    """The over-segmentation and the snapped labels (Sec. 7), or (None, None) when ``enhance`` is off."""
+    from ..segmentation import minima2d, minima3d, snap
+
+    p = getattr(result, "parameters", None) or {}
+    if not p.get("enhance", True) or labels.shape[0] == 0:
+        return None, None
+    t = time.perf_counter()
+    if shape.kind == "mesh":
+        segments = minima3d.mesh_segments(shape.vertices, shape.faces,
+                                          radius=p.get("minima_radius", minima3d.MINIMA_RADIUS),
+                                          depth=p.get("minima_depth", minima3d.MINIMA_DEPTH),
+                                          min_area=p.get("minima_min_area", minima3d.MINIMA_MIN_AREA))
+        weights = np.bincount(np.asarray(shape.faces).ravel(), np.repeat(shape.face_areas / 3.0, 3),
+                              minlength=len(segments))
+    else:
+        inside, origin, step, grid_shape = grid
+        segments = minima2d.region_segments(shape, origin, step, grid_shape,
+                                            radius=p.get("minima_radius", minima2d.CONTOUR_SMOOTH),
+                                            depth=p.get("contour_depth", minima2d.CONCAVE_DEPTH),
+                                            min_area=p.get("contour_min_area", minima2d.MIN_SEGMENT_AREA))
+        segments = segments.ravel()[inside]
+        weights = None  # pixels: all of one size
+    reach = p.get("snap_reach", snap.SNAP_REACH) * float(result.samples.spacing)
+    enhanced = snap.snap_labels(labels, segments, adjacency, reach=reach, weights=weights)
+    logger.info("segmentation enhancement: %d minima-rule segments, %.1f%% of the labels snapped (%.1f s)",
+                int(segments.max(initial=-1)) + 1, 100.0 * float(np.mean(enhanced != labels)),
+                time.perf_counter() - t)
+    return segments.astype(np.int32), enhanced.astype(np.int32)
 
 
 def samples_within(mesh, samples, vertices: np.ndarray, radius: float) -> list[set]:

@@ -133,6 +133,8 @@ def result_arrays(result) -> dict:
 def label_arrays(labels) -> dict:
     """The result.npz arrays of :class:`~intrinsym.outputs.labels.ShapeLabels`."""
     out = {f"{labels.element}_nearest_sample": labels.nearest_sample, f"{labels.element}_labels": labels.labels}
+    if labels.enhanced is not None:
+        out.update({f"{labels.element}_segments": labels.segments, f"{labels.element}_enhanced_labels": labels.enhanced})
     if labels.element == "pixel":
         out.update(pixel_grid_origin=np.asarray(labels.grid_origin), pixel_grid_step=np.asarray(labels.grid_step),
                    pixel_grid_shape=np.asarray(labels.grid_shape))
@@ -140,7 +142,8 @@ def label_arrays(labels) -> dict:
 
 
 def write_scale_meshes(mesh, result, labels, folder: Path) -> list[Path]:
-    """One binary PLY per scale: per-vertex colour and the symmetry label (``label``, int32)."""
+    """One binary PLY per scale: per-vertex colour (of the enhanced labels when there are) and the
+    symmetry labels (``label``, raw, and ``enhanced_label``, int32)."""
     import trimesh
 
     from .colors import label_colors
@@ -149,10 +152,11 @@ def write_scale_meshes(mesh, result, labels, folder: Path) -> list[Path]:
     paths = []
     for k, scale in enumerate(result.scales):
         lab = labels.labels[k]
-        colors = label_colors(lab, [sym.void for sym in scale.symmetries])
+        colors = label_colors(labels.best[k], [sym.void for sym in scale.symmetries])
         tm = trimesh.Trimesh(np.asarray(mesh.vertices), np.asarray(mesh.faces), process=False,
                              vertex_colors=np.column_stack([colors, np.full(len(lab), 255, np.uint8)]))
         tm.vertex_attributes["label"] = lab.astype(np.int32)
+        tm.vertex_attributes["enhanced_label"] = labels.best[k].astype(np.int32)
         path = folder / f"scale_{k:02d}.ply"
         path.write_bytes(tm.export(file_type="ply"))
         paths.append(path)

@@ -39,7 +39,7 @@ def _title(k, scale):
 
 
 def _region_image(labels, k, scale):
-    img = label_colors(labels.raster(k), _void(scale)).astype(np.float64) / 255.0
+    img = label_colors(labels.raster(k, enhanced=True), _void(scale)).astype(np.float64) / 255.0
     alpha = (labels.raster(k) != -2).astype(np.float64)
     return np.dstack([img, alpha])
 
@@ -159,7 +159,7 @@ def _mesh_views(pv, poly, colors, views, window=(420, 420)) -> list[np.ndarray]:
 
 
 def _face_colors(shape, labels, k, scale):
-    return label_colors(face_labels(shape.faces, labels.labels[k]), _void(scale))
+    return label_colors(face_labels(shape.faces, labels.best[k]), _void(scale))
 
 
 def _mesh_scale_figures(shape, labels, result, folder: Path, up: str) -> list[Path]:

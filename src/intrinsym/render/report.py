@@ -43,13 +43,13 @@ def _view_data(shape, result, labels) -> dict:
         data.update(x=np.round(V[:, 0], 5).tolist(), y=np.round(V[:, 1], 5).tolist(),
                     z=np.round(V[:, 2], 5).tolist(), i=F[:, 0].tolist(), j=F[:, 1].tolist(), k=F[:, 2].tolist())
         for s, void in enumerate(voids):
-            data["scales"].append(colour_index(face_labels(F, labels.labels[s]), void).tolist())
+            data["scales"].append(colour_index(face_labels(F, labels.best[s]), void).tolist())
     else:
         rows, cols = labels.grid_shape
         (ox, oy), step = labels.grid_origin, labels.grid_step
         data.update(x0=ox, y0=oy, dx=step, dy=step, y_down=shape.pixel_count is not None)
         for s, void in enumerate(voids):
-            raster = labels.raster(s)
+            raster = labels.raster(s, enhanced=True)
             ci = colour_index(raster, void).astype(float)
             ci[raster == -2] = np.nan  # outside: transparent
             data["scales"].append([[None if np.isnan(v) else int(v) for v in row] for row in ci])
