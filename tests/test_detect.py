@@ -129,14 +129,17 @@ def test_bad_parameters_are_one_line_errors(argv, pattern, tmp_path, capsys):
                                          ({"minima_radius": 0}, "minima_radius must be a positive number"),
                                          ({"minima_depth": -1}, "minima_depth must be a positive number"),
                                          ({"snap_reach": float("inf")}, "snap_reach must be a positive number"),
-                                         ({"minima_min_area": 1.0}, "minima_min_area must be a fraction")],
+                                         ({"minima_min_area": 1.0}, "minima_min_area must be a fraction"),
+                                         ({"contour_depth": 0}, "contour_depth must be a positive number"),
+                                         ({"contour_min_area": -0.1}, "contour_min_area must be a fraction")],
                          ids=["scale_min_share 1", "map_agreement 0", "symmetry_split_quality 1.5",
                               "symmetry_split_levels 0", "ssm_max_pairs negative", "sigma_b_local negative",
                               "pairs_per_sample negative", "unknown ssm_affinity", "unknown alpha_sampling",
                               "unknown voting_scheme", "unknown profile", "map_anchors 0", "max_maps 1.5",
                               "map_min_coverage 1.5", "map_max_distortion 0", "map_max_involution negative",
                               "domain_near NaN", "repeat_iou 0", "level_ratio below 1", "compact without maps",
-                              "minima_radius 0", "minima_depth negative", "snap_reach infinite", "minima_min_area 1"])
+                              "minima_radius 0", "minima_depth negative", "snap_reach infinite", "minima_min_area 1",
+                              "contour_depth 0", "contour_min_area negative"])
 def test_bad_api_parameters(scene, kw, pattern):
     with pytest.raises(InputError, match=pattern):
         detect(scene, n_samples=50, rng=0, cache=False, **kw)
