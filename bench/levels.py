@@ -10,7 +10,9 @@ limbs. Scenes (ground truth by construction):
   own symmetry is its mirror about its own axis.
 - **3D Ballet**: three TOSCA poses of one class, each standing on a common
   bar (``mesh_copies_on_base``), 3,000 samples; each pose's own symmetry is
-  its left-right mirror.
+  its left-right mirror (near-isometric copies).
+- **3D Family**: the same with three copies of one pose (exactly isometric
+  copies).
 
 Per run: *group* = best IoU of a symmetry with all copies together; *object*
 = per copy, the best IoU with that copy among symmetries at a smaller scale
@@ -39,6 +41,8 @@ TUNING = {"2D": ["bell-1", "crown-1", "fork-1"], "3D": [("cat", [0, 1, 2])], "si
           "seeds": [0, 4, 5, 6], "3D seeds": [0], "single seeds": [0, 1]}
 FAMILY = ["Heart-1", "apple-1", "bottle-01", "jar-1", "cup-1", "hat-1"]
 BALLET = [("wolf", [0, 1, 2]), ("dog", [0, 1, 2])]
+#: 3D Family: three copies of one pose (exactly isometric to each other)
+FAMILY_3D = [("horse", [0, 0, 0])]
 SINGLE = ["3d/tosca/david0.off", "3d/tosca/gorilla1.off", "3d/tosca/horse0.off", "3d/tosca/wolf0.off",
           "3d/tosca/michael0.off", "3d/psb_shrec07/121.off", "3d/scape/mesh000.off"]
 #: overview figures (the tuning meshes among them are drawn, not counted)
@@ -237,7 +241,8 @@ def run(ctx) -> dict:
             if not figures and _render_installed():
                 figures.append({"shape": f"2D Family, 3 x {name}, seed {seed}",
                                 **overview(ctx, region, res, "family")})
-    for cls, poses in ctx.pick(BALLET, [("cat", [0, 1, 2])]):
+    scenes3d = [("3D Ballet", c, p) for c, p in BALLET] + [("3D Family", c, p) for c, p in FAMILY_3D]
+    for title, cls, poses in ctx.pick(scenes3d, [("3D Ballet", "cat", [0, 1, 2])]):
         rels = [f"3d/tosca/{cls}{k}.off" for k in poses]
         if not all(ctx.has(r) for r in rels):
             continue
@@ -245,13 +250,13 @@ def run(ctx) -> dict:
         attach = int(np.argmin(meshes[0].vertices[:, 2]))
         mesh, face_labels = mesh_copies_on_base(meshes, attach, source=f"{cls} poses {poses} on a bar")
         truth = ctx.has(f"groundtruth/tosca/{cls}.pid") and ctx.has(f"groundtruth/tosca/{cls}.sym.info")
-        for seed in ctx.pick(SEEDS[:2], SEEDS[:1]):
-            progress(f"levels: 3D Ballet {cls} {poses}, seed {seed}")
+        for seed in ctx.pick(SEEDS, SEEDS[:1]):
+            progress(f"levels: {title} {cls} {poses}, seed {seed}")
             res = detect(mesh, n_samples=ctx.pick(3000, 400), rng=seed, cache=True)
             lab = face_labels[np.asarray(res.samples.face)]
             diag = diagnosis(res, *_feature_pairs_3d(ctx, res, mesh, face_labels, cls, len(meshes),
                                                      len(meshes[0].vertices), attach), lab) if truth else []
-            rows.append(_row(f"3D Ballet, {cls} poses {', '.join(map(str, poses))}", "3D", seed, mesh, res, lab,
+            rows.append(_row(f"{title}, {cls} poses {', '.join(map(str, poses))}", title, seed, mesh, res, lab,
                              len(meshes), diag))
     single = []
     drawn = ctx.pick(FIGURES, []) if _render_installed() else []
@@ -321,7 +326,7 @@ def render(res: dict, ctx, figures) -> str:
         return "Skipped: the MPEG-7 and TOSCA shapes are absent."
     out = [__doc__.split("\n\n", 1)[1].strip(), ""]
     summary = []
-    for kind in ("2D", "3D"):
+    for kind in ("2D", "3D", "3D Ballet", "3D Family"):
         rs = [r for r in rows if r["kind"] == kind]
         if not rs:
             continue
