@@ -174,12 +174,36 @@ def _render_installed() -> bool:
     return all(importlib.util.find_spec(m) is not None for m in ("matplotlib", "pyvista"))
 
 
-def variants(shape, res) -> dict:
-    """The compact scales again from the same raw scales with each of FRAGILE scaled by each of FACTORS."""
+def _distances(shape, res) -> np.ndarray:
     from intrinsym.distances import intrinsic_distances
+
+    return np.asarray(intrinsic_distances(shape, res.samples, cache=True).matrix)
+
+
+def repeats(D, res, iou_min: float = 0.8, agree: float = 0.5) -> int:
+    """Pairs of reported symmetries that repeat each other: domains at IoU >= ``iou_min`` and the maps of
+    one making at least ``agree`` of the other's rows (either way; compact.py's own test of a repeat)."""
+    from intrinsym.evaluation import iou
+    from intrinsym.symmetries.compact import explained
+
+    n, h = len(D), res.samples.spacing
+    syms = [s for sc in res.scales for s in sc.symmetries if s.maps]
+    count = 0
+    for i, a in enumerate(syms):
+        for b in syms[i + 1:]:
+            if iou(a.samples, b.samples) < iou_min:
+                continue
+            ab = np.mean([explained(D, [g.image(n) for g in a.maps], m, h) for m in b.maps])
+            ba = np.mean([explained(D, [g.image(n) for g in b.maps], m, h) for m in a.maps])
+            count += int(max(ab, ba) >= agree)
+    return count
+
+
+def variants(shape, res, D=None) -> dict:
+    """The compact scales again from the same raw scales with each of FRAGILE scaled by each of FACTORS."""
     from intrinsym.symmetries.compact import compact_scales
 
-    D = np.asarray(intrinsic_distances(shape, res.samples, cache=True).matrix)
+    D = _distances(shape, res) if D is None else D
     p = res.parameters
 
     def again(q):
@@ -271,11 +295,12 @@ def run(ctx) -> dict:
                             **overview(ctx, mesh, res, rel.split("/")[-1].split(".")[0])})
         if rel not in SINGLE and not ctx.quick:
             continue
+        D = _distances(mesh, res)
         single.append({"mesh": rel, "scales": len(res.scales), "raw_scales": len(res.raw_scales),
                        "symmetries": sum(len(sc.symmetries) for sc in res.scales),
                        "raw_symmetries": sum(not s.void for sc in res.raw_scales for s in sc.symmetries),
-                       "compact_s": res.timings.get("compact", 0.0),
-                       "variants": {k: len(v) for k, v in variants(mesh, res).items()}})
+                       "compact_s": res.timings.get("compact", 0.0), "repeats": repeats(D, res),
+                       "variants": {k: len(v) for k, v in variants(mesh, res, D).items()}})
     return {"rows": rows, "single": single, "figures": figures, "tuning": TUNING, "goal": GOAL,
             "fragile": FRAGILE, "factors": FACTORS}
 
@@ -283,6 +308,62 @@ def run(ctx) -> dict:
 def _share(rows, key):
     vals = [o for r in rows for o in r[key]]
     return f"{sum(v >= GOAL for v in vals)}/{len(vals)}" if vals else "-"
+
+
+#: What each scale of the overview figures holds, written by looking at them (larger views, three
+#: directions, of the same runs: seed 1, 3,000 samples, enhanced labels): (date, scales then, captions).
+#: A figure whose number of scales has changed since shows only its automatic captions.
+LOOKED = {
+    "levels_family.png": ("2026-12-21", 2, [
+        "0: the scene's mirror: the three hearts, their stems and the bar (498 of 500 samples)",
+        "1: each heart's own mirror, one colour a heart; the left one's domain takes the bar under it",
+    ]),
+    "levels_michael0.png": ("2026-12-21", 9, [
+        "0: a patchwork of limb maps: head, each arm, torso halves, lower legs, ten colours",
+        "1: the body in four pieces, torso and head, one arm with one leg, the other leg, a hand: arm-to-arm "
+        "and leg-to-leg maps (its best map agrees with 0.0's on 0.8 of the rows, domains at IoU 0.68)",
+        "2: torso and legs, the arms, patches: limb maps again",
+        "3: both arms and both thighs, one symmetry: the arms' and the legs' map",
+        "4: the body without lower legs and hands: the body's mirror (width 61, involution error 0.9%)",
+        "5: head with one arm, torso with one leg, the other leg: one-sided pieces",
+        "6: the whole body but a forearm and a hip strip: its map is the identity (median d(x, f(x)) = 0), "
+        "no symmetry; a bug the compaction does not yet catch",
+        "7: the body without hands and feet: a map of width 20 that agrees with no other",
+        "8: one arm, one leg: one-sided",
+    ]),
+    "levels_cat0.png": ("2026-12-21", 5, [
+        "0: back, head and tail; chest and flanks; the four paws: limb maps (front to hind legs)",
+        "1: the whole cat but the face: a near whole-body map (width 64)",
+        "2: the whole cat with chest patches, two symmetries: the body's mirror found twice",
+        "3: the whole cat (2,998 of 3,000 samples): a whole-body map of width 26",
+        "4: the tail alone, with 3's map restricted to it",
+    ]),
+    "levels_121.png": ("2026-12-21", 5, [
+        "0: single arms and pairs of arms, five symmetries, the head bare: arm-to-arm maps",
+        "1: seventeen arm-to-arm maps (the eight arms' rotations and reflections), each arm a colour",
+        "2: twelve symmetries over arms and a patchy head",
+        "3: the whole octopus, arms and head: the global symmetry, and a bit of arm apart",
+        "4: the arms (one symmetry) and the head (another): the arms' ring and the head's own",
+    ]),
+    "levels_centaur0.png": ("2026-12-21", 8, [
+        "0: a patchwork of limb maps: arms, head, front and hind legs, tail, each a colour, none whole",
+        "1: the same again, finer: 15 symmetries over torso, back, legs and tail",
+        "2: near the whole body in three pieces: chest and front legs, arms and head, hind quarters",
+        "3: the body's mirror (2,998 of 3,000 samples) with the hind legs and a back patch apart",
+        "4: the front legs (one colour), the hind quarters and tail, a belly strip: leg-to-leg maps",
+        "5: the trunk, human and horse, without arms, head and lower legs: the mirror on the trunk",
+        "6: head, shoulders, chest and the horse's back: the mirror on the upper body",
+        "7: one arm with one side of the back, and the tail: one-sided, no mirror pair visible",
+    ]),
+}
+
+
+def _looked(f) -> list[str]:
+    seen = LOOKED.get(f["figure"])
+    if seen is None or seen[1] != len(f["caption"]):
+        return []
+    return [f"Looked at ({seen[0]}):", "", *[f"- {c}" for c in seen[2]], "", "<details><summary>automatic "
+            "captions (samples per symmetry; its parent as scale.symmetry)</summary>", ""]
 
 
 def _headline(rows, single, key=None):
@@ -362,13 +443,18 @@ def render(res: dict, ctx, figures) -> str:
                 f"{np.mean([d['cluster_iou'] for _, _, d in diag]):.2f}.", ""]
     if single:
         out += ["Single meshes (seed 1, 3,000 samples):", "",
-                table(["mesh", "scales", "raw scales", "symmetries", "raw symmetries", "compaction s"],
+                table(["mesh", "scales", "raw scales", "symmetries", "raw symmetries", "repeats", "compaction s"],
                       [[s["mesh"], s["scales"], s["raw_scales"], s["symmetries"], s["raw_symmetries"],
-                        f2(s["compact_s"])] for s in single], "lrrrrr"), "",
+                        s.get("repeats", "-"), f2(s["compact_s"])] for s in single], "lrrrrrr"), "",
+                "- *Repeats*: pairs of reported symmetries whose domains overlap at IoU >= 0.8 and whose maps "
+                "agree on half the rows or more (the issue's test; the compaction merges such pairs when it "
+                "meets them in its order, scale by scale).",
                 f"- Median scales: {np.median([s['scales'] for s in single]):.0f} compact, "
                 f"{np.median([s['raw_scales'] for s in single]):.0f} raw (goal: <= 6).", ""]
     out += _fragility(res)
     for f in res.get("figures", []):
+        looked = _looked(f)
         out += [f"**{f['shape']}**, the compact scales (largest first; a symmetry's parent as scale.symmetry):",
-                "", f"![overview]({figures}/{f['figure']})", "", *[f"- {c}" for c in f["caption"]], ""]
+                "", f"![overview]({figures}/{f['figure']})", "", *looked, *[f"- {c}" for c in f["caption"]], ""]
+        out += ["</details>", ""] if looked else []
     return "\n".join(out)
