@@ -356,3 +356,20 @@ def test_bad_region_and_ring():
         concave_points(plus(), smooth=0)
     with pytest.raises(InputError, match=r"ring: expected a ring around a positive area"):
         concave_points([(0, 0), (1, 1), (2, 2)], smooth=0.1)
+
+
+@pytest.mark.parametrize("seed", range(6))
+def test_find_peaks_is_scipys(seed):
+    from scipy.signal import find_peaks as scipy_find_peaks
+
+    from intrinsym.segmentation.minima2d import find_peaks
+
+    rng = np.random.default_rng(seed)
+    # smooth bumps, plateaus (rounded values), noise and a ramp at the ends
+    x = np.convolve(rng.normal(size=400), np.ones(9) / 9, mode="same")
+    x = np.round(x, 1) if seed % 2 else x
+    x[:5] = np.linspace(-1, 1, 5)
+    for height, prom in ((0.0, 1e-12), (0.1, 0.1), (-1.0, 0.3)):
+        want = scipy_find_peaks(x, height=height, prominence=prom)[0]
+        np.testing.assert_array_equal(find_peaks(x, height=height, prominence=prom), want)
+    assert len(scipy_find_peaks(x, height=0.0, prominence=1e-12)[0]) > 5  # the case is not empty

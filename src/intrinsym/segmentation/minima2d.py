@@ -221,9 +221,46 @@ def _turns(pts: np.ndarray) -> np.ndarray:
     return np.arctan2(into[:, 0] * out[:, 1] - into[:, 1] * out[:, 0], np.sum(into * out, axis=1))
 
 
+def find_peaks(x: np.ndarray, *, height: float, prominence: float) -> np.ndarray:
+    """The peaks of ``x`` with ``x >= height`` and a prominence of at least ``prominence``.
+
+    The same indices as ``scipy.signal.find_peaks(x, height=height, prominence=prominence)[0]``
+    (local maxima, a flat peak at its middle sample rounded down; prominence: the peak's height
+    over the higher of the lowest points on either side before a higher sample or the end),
+    which tests/test_minima2d.py checks. Here because importing ``scipy.signal`` costs a command
+    about 1.5 s on this machine, for a loop over a few thousand samples.
+    """
+    x = np.asarray(x, np.float64)
+    n = len(x)
+    out = []
+    i = 1
+    while i < n - 1:
+        if x[i - 1] < x[i]:
+            ahead = i + 1
+            while ahead < n - 1 and x[ahead] == x[i]:
+                ahead += 1
+            if x[ahead] < x[i]:
+                peak = (i + ahead - 1) // 2
+                if x[peak] >= height:
+                    left = x[peak]
+                    j = peak
+                    while j >= 0 and x[j] <= x[peak]:
+                        left = min(left, x[j])
+                        j -= 1
+                    right = x[peak]
+                    j = peak
+                    while j < n and x[j] <= x[peak]:
+                        right = min(right, x[j])
+                        j += 1
+                    if x[peak] - max(left, right) >= prominence:
+                        out.append(peak)
+                i = ahead
+        i += 1
+    return np.asarray(out, np.int64)
+
+
 def _concavities(ring: np.ndarray, smooth: float, depth: float, hole: bool) -> Concavities:
     from scipy.ndimage import gaussian_filter1d
-    from scipy.signal import find_peaks
 
     pts, s, length = _resample(ring, hole, smooth / _SAMPLES_PER_SMOOTH)
     n = len(pts)
@@ -236,7 +273,7 @@ def _concavities(ring: np.ndarray, smooth: float, depth: float, hole: bool) -> C
     # for a scaled or rotated copy of the ring, whatever the last bits of the arithmetic.
     concavity = np.round(-kappa * smooth, 9)
     # Three copies: peaks and prominences of a periodic signal without edge effects.
-    peaks, _ = find_peaks(np.tile(concavity, 3), height=depth, prominence=max(depth, 1e-12))
+    peaks = find_peaks(np.tile(concavity, 3), height=depth, prominence=max(depth, 1e-12))
     idx = np.unique(peaks[(peaks >= n) & (peaks < 2 * n)] - n).astype(np.int64)
     return Concavities(pts, s, length, kappa, idx)
 
