@@ -31,6 +31,7 @@ from ._common import DEFAULT_DATA, ROOT, Context, machine, progress
 SECTIONS = [
     ("distances", "Distances"),
     ("speed", "Speed"),
+    ("processes", "Speed as a user times it: whole processes"),
     ("scenes", "Quality on generated scenes"),
     ("features", "Against ground truth: symmetric feature points"),
     ("kids", "Against ground truth: the KIDS dense symmetry map"),

@@ -1,0 +1,109 @@
+"""Speed as a user times it: whole ``intrinsym`` processes from a shell (issue 19).
+
+Each row is one process, ``python -m intrinsym ...`` as the command line runs it, timed from outside
+(wall clock, imports, compilation, the run, writing the result folder). Beside it: the stages' own
+total from its result.json (``timings_s.total``: distances to the compact result), and the rest
+(wall minus stages: imports, numba loading or compiling, the labels on the whole shape with the
+segmentation enhancement, writing), with the enhancement's own seconds from the command's log.
+
+- *first run*: numba's cache in a fresh folder (``NUMBA_CACHE_DIR``), as after a fresh install:
+  every compiled kernel the run uses is compiled in it;
+- *warm*: the same cache again, the distance cache off (``--no-cache``), three runs, the median.
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import re
+import subprocess
+import sys
+import tempfile
+import time
+from pathlib import Path
+
+import numpy as np
+
+from ._common import ROOT, f2, progress, table
+
+SHAPES_2D = ["2d/mpeg7/apple-1.gif", "2d/mpeg7/bat-1.gif", "2d/mpeg7/camel-1.gif", "2d/mpeg7/horse-1.gif",
+             "2d/mpeg7/octopus-1.gif"]
+MESH_3D = "3d/tosca/michael0.off"
+WARM_RUNS = 3
+GOALS = {"first demo": 20.0, "overhead": 0.7, "2D": 3.0, "3D": 20.0}
+
+
+def _run(args, env) -> dict:
+    out = Path(tempfile.mkdtemp(prefix="intrinsym-proc-")) / "r"
+    t = time.perf_counter()
+    proc = subprocess.run([sys.executable, "-m", "intrinsym", *args, "--out", str(out), "-v"], cwd=ROOT, env=env,
+                          capture_output=True, text=True)
+    wall = time.perf_counter() - t
+    if proc.returncode != 0:
+        return {"args": args, "error": proc.stderr.strip().splitlines()[-1:] or ["?"]}
+    stages = json.loads((out / "result.json").read_text())["timings_s"]["total"]
+    m = re.search(r"segmentation enhancement: .*\(([\d.]+) s\)", proc.stderr)
+    return {"args": args, "wall": wall, "stages": stages, "rest": wall - stages,
+            "enhance": float(m.group(1)) if m else None}
+
+
+def _median(runs) -> dict:
+    ok = [r for r in runs if "error" not in r]
+    if not ok:
+        return runs[0]
+    k = int(np.argsort([r["wall"] for r in ok])[len(ok) // 2])
+    return {**ok[k], "walls": [r["wall"] for r in ok]}
+
+
+def run(ctx) -> dict:
+    env = {**os.environ, "PYTHONPATH": str(ROOT / "src")}
+    small = ctx.pick([], ["-n", "200"])
+    rows = []
+    if not ctx.quick:  # compiling everything takes minutes: not in the quick check of this code
+        env["NUMBA_CACHE_DIR"] = tempfile.mkdtemp(prefix="intrinsym-numba-")
+        progress("processes: demo, first run")
+        rows.append({"what": "intrinsym demo, first run (fresh numba cache)", "kind": "first demo",
+                     **_run(["demo", *small], env)})
+    progress("processes: demo, warm")
+    rows.append({"what": "intrinsym demo", "kind": "demo",
+                 **_median([_run(["demo", "--no-cache", *small], env) for _ in range(ctx.pick(WARM_RUNS, 1))])})
+    for rel in ctx.pick(SHAPES_2D, []):
+        if ctx.has(rel):
+            progress(f"processes: {rel}")
+            rows.append({"what": f"intrinsym detect {rel} -n 500", "kind": "2D",
+                         **_median([_run(["detect", str(ctx.path(rel)), "-n", "500", "--no-cache"], env)
+                                    for _ in range(WARM_RUNS)])})
+    if not ctx.quick and ctx.has(MESH_3D):
+        progress(f"processes: {MESH_3D}")
+        rows.append({"what": f"intrinsym detect {MESH_3D}", "kind": "3D",
+                     **_run(["detect", str(ctx.path(MESH_3D)), "--no-cache"], env)})
+    return {"rows": rows, "goals": GOALS}
+
+
+def render(res: dict, ctx, figures) -> str:
+    rows = res["rows"]
+    body = [[r["what"], f2(r.get("wall"), 1), " ".join(f2(w, 1) for w in r.get("walls", [])) or "-",
+             f2(r.get("stages"), 1), f2(r.get("rest"), 1), f2(r.get("enhance"), 1), r.get("error", [""])[0]]
+            for r in rows]
+    out = [__doc__.split("\n\n", 1)[1].strip(), "",
+           table(["process", "wall s", "warm runs s", "stages s", "rest s", "of it: enhancement s", "error"],
+                 body, "lrrrrrl"), ""]
+    g = res["goals"]
+    first = next((r for r in rows if r["kind"] == "first demo" and "wall" in r), None)
+    if first:
+        out.append(f"- First run after install, `intrinsym demo`: {first['wall']:.1f} s (goal <= {g['first demo']:.0f} "
+                   f"s, issue 19): **{'met' if first['wall'] <= g['first demo'] else 'not met'}**.")
+    warm = [r for r in rows if r["kind"] != "first demo" and "rest" in r]
+    if warm:
+        out.append(f"- A warm command's own time (wall minus the stages): {min(r['rest'] for r in warm):.1f}-"
+                   f"{max(r['rest'] for r in warm):.1f} s (goal <= {g['overhead']} s, issue 19), the "
+                   f"enhancement included: **{'met' if max(r['rest'] for r in warm) <= g['overhead'] else 'not met'}**.")
+    two = [r["wall"] for r in rows if r["kind"] == "2D" and "wall" in r]
+    if two:
+        out.append(f"- 2D, 500 samples, as a process: {min(two):.1f}-{max(two):.1f} s on {len(two)} MPEG-7 shapes "
+                   f"(goal <= {g['2D']:.0f} s).")
+    three = [r["wall"] for r in rows if r["kind"] == "3D" and "wall" in r]
+    if three:
+        out.append(f"- 3D, 3,000 samples on a 52K-vertex mesh, as a process: {three[0]:.1f} s (goal <= "
+                   f"{g['3D']:.0f} s, issue 19).")
+    return "\n".join(out) + "\n"
