@@ -74,9 +74,11 @@ def run(ctx) -> dict:
                          **_median([_run(["detect", str(ctx.path(rel)), "-n", "500", "--no-cache"], env)
                                     for _ in range(WARM_RUNS)])})
     if not ctx.quick and ctx.has(MESH_3D):
-        progress(f"processes: {MESH_3D}")
-        rows.append({"what": f"intrinsym detect {MESH_3D}", "kind": "3D",
-                     **_run(["detect", str(ctx.path(MESH_3D)), "--no-cache"], env)})
+        # the demo and the silhouettes are 2D: the first mesh compiles the 3D kernels
+        for what, kind in (("first 3D run", "first 3D"), ("again", "3D")):
+            progress(f"processes: {MESH_3D}, {what}")
+            rows.append({"what": f"intrinsym detect {MESH_3D}, {what}", "kind": kind,
+                         **_run(["detect", str(ctx.path(MESH_3D)), "--no-cache"], env)})
     return {"rows": rows, "goals": GOALS}
 
 
@@ -93,7 +95,7 @@ def render(res: dict, ctx, figures) -> str:
     if first:
         out.append(f"- First run after install, `intrinsym demo`: {first['wall']:.1f} s (goal <= {g['first demo']:.0f} "
                    f"s, issue 19): **{'met' if first['wall'] <= g['first demo'] else 'not met'}**.")
-    warm = [r for r in rows if r["kind"] != "first demo" and "rest" in r]
+    warm = [r for r in rows if not r["kind"].startswith("first") and "rest" in r]
     if warm:
         out.append(f"- A warm command's own time (wall minus the stages): {min(r['rest'] for r in warm):.1f}-"
                    f"{max(r['rest'] for r in warm):.1f} s (goal <= {g['overhead']} s, issue 19), the "
