@@ -199,3 +199,16 @@ def test_enhance_off_keeps_only_the_raw_labels(scene_result, tmp_path):
     np.testing.assert_array_equal(lab.labels, shape_labels(mesh, res).labels)  # raw labels do not depend on it
     write_result(off, tmp_path / "out", shape=mesh)
     assert "vertex_enhanced_labels" not in np.load(tmp_path / "out" / "result.npz").files
+
+
+def test_detector_defaults_are_the_modules_own():
+    # DEFAULTS keeps literals (importing these modules with detect.py would cost every command ~0.3 s)
+    from intrinsym.detect import DEFAULTS
+    from intrinsym.segmentation import minima2d, minima3d, snap
+
+    assert (DEFAULTS["minima_radius"], DEFAULTS["minima_depth"], DEFAULTS["minima_min_area"]) == (
+        minima3d.MINIMA_RADIUS, minima3d.MINIMA_DEPTH, minima3d.MINIMA_MIN_AREA)
+    assert DEFAULTS["minima_radius"] == minima2d.CONTOUR_SMOOTH
+    assert (DEFAULTS["contour_depth"], DEFAULTS["contour_min_area"]) == (minima2d.CONCAVE_DEPTH,
+                                                                         minima2d.MIN_SEGMENT_AREA)
+    assert DEFAULTS["snap_reach"] == snap.SNAP_REACH

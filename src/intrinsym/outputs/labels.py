@@ -235,8 +235,7 @@ def _enhance(shape, result, labels, adjacency, grid):
                                           radius=p.get("minima_radius", minima3d.MINIMA_RADIUS),
                                           depth=p.get("minima_depth", minima3d.MINIMA_DEPTH),
                                           min_area=p.get("minima_min_area", minima3d.MINIMA_MIN_AREA))
-        weights = np.bincount(np.asarray(shape.faces).ravel(), np.repeat(shape.face_areas / 3.0, 3),
-                              minlength=len(segments))
+        weights = minima3d.vertex_areas(shape.faces, shape.face_areas, len(segments))
     else:
         inside, origin, step, grid_shape = grid
         segments = minima2d.region_segments(shape, origin, step, grid_shape,

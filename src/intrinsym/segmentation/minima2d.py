@@ -49,6 +49,7 @@ from typing import NamedTuple
 import numpy as np
 
 from ..errors import InputError
+from ..shapes.region2d import _signed_area
 
 __all__ = [
     "CONTOUR_SMOOTH",
@@ -193,11 +194,6 @@ def _smooth_default(region, smooth, radius: float = CONTOUR_SMOOTH) -> float:
 # ----------------------------------------------------------------------------
 # minima rule
 # ----------------------------------------------------------------------------
-
-
-def _signed_area(ring: np.ndarray) -> float:
-    c = ring - ring.mean(axis=0)
-    return 0.5 * float(np.dot(c[:, 0], np.roll(c[:, 1], -1)) - np.dot(np.roll(c[:, 0], -1), c[:, 1]))
 
 
 def _resample(ring: np.ndarray, hole: bool, spacing: float):

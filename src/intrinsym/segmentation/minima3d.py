@@ -30,9 +30,12 @@ import logging
 import numpy as np
 import scipy.sparse as sp
 from numba import njit
+
+from ..shapes.mesh import _face_areas, _unique_edges
 from scipy.sparse.csgraph import connected_components
 
-__all__ = ["MINIMA_DEPTH", "MINIMA_MIN_AREA", "MINIMA_RADIUS", "concavity", "flood", "mesh_segments"]
+__all__ = ["MINIMA_DEPTH", "MINIMA_MIN_AREA", "MINIMA_RADIUS", "concavity", "flood", "mesh_segments",
+           "vertex_areas"]
 
 logger = logging.getLogger("intrinsym")
 
@@ -50,9 +53,9 @@ MINIMA_MIN_AREA = 0.002
 _RING = (2, 12)
 
 
-def _edges(faces: np.ndarray) -> np.ndarray:
-    e = np.sort(np.concatenate([faces[:, [0, 1]], faces[:, [1, 2]], faces[:, [2, 0]]]), axis=1)
-    return np.unique(e, axis=0)
+def vertex_areas(faces: np.ndarray, face_areas: np.ndarray, n_vertices: int) -> np.ndarray:
+    """(V,) float64: a third of the area of each face a vertex is a corner of (0 for a vertex in none)."""
+    return np.bincount(np.asarray(faces).ravel(), np.repeat(np.asarray(face_areas) / 3.0, 3), minlength=n_vertices)
 
 
 def concavity(vertices: np.ndarray, faces: np.ndarray, *, radius: float = MINIMA_RADIUS) -> np.ndarray:
@@ -63,13 +66,15 @@ def concavity(vertices: np.ndarray, faces: np.ndarray, *, radius: float = MINIMA
     2-12), with the sign of outward normals: a concave crease has
     ``k_min < 0``.
     """
-    import igl
-
     V = np.ascontiguousarray(vertices, np.float64)
     F = np.ascontiguousarray(faces, np.int64)
-    area = 0.5 * float(np.linalg.norm(np.cross(V[F[:, 1]] - V[F[:, 0]], V[F[:, 2]] - V[F[:, 0]]), axis=1).sum())
-    e = _edges(F)
-    mean_edge = float(np.linalg.norm(V[e[:, 0]] - V[e[:, 1]], axis=1).mean())
+    return _concavity(V, F, _unique_edges(F), float(_face_areas(V, F).sum()), radius)
+
+
+def _concavity(V, F, edges, area, radius):
+    import igl
+
+    mean_edge = float(np.linalg.norm(V[edges[:, 0]] - V[edges[:, 1]], axis=1).mean())
     ring = int(np.clip(round(radius * np.sqrt(area) / mean_edge), *_RING))
     _, _, _, k_min, bad = igl.principal_curvature(V, F, radius=ring)
     c = np.nan_to_num(np.maximum(0.0, -np.asarray(k_min)) * np.sqrt(area), nan=0.0, posinf=0.0)
@@ -131,15 +136,15 @@ def mesh_segments(vertices, faces, *, radius: float = MINIMA_RADIUS, depth: floa
     one segment of their own per component. See the module's docstring for
     the method and the parameters' units.
     """
-    V = np.asarray(vertices, np.float64)
-    F = np.asarray(faces, np.int64)
+    V = np.ascontiguousarray(vertices, np.float64)
+    F = np.ascontiguousarray(faces, np.int64)
     n = len(V)
-    c = concavity(V, F, radius=radius)
-    e = _edges(F)
+    e = _unique_edges(F)
+    face_area = _face_areas(V, F)
+    c = _concavity(V, F, e, float(face_area.sum()), radius)
     adjacency = sp.coo_matrix((np.ones(2 * len(e)), (np.r_[e[:, 0], e[:, 1]], np.r_[e[:, 1], e[:, 0]])),
                               shape=(n, n)).tocsr()
-    face_area = 0.5 * np.linalg.norm(np.cross(V[F[:, 1]] - V[F[:, 0]], V[F[:, 2]] - V[F[:, 0]]), axis=1)
-    vertex_area = np.bincount(F.ravel(), np.repeat(face_area / 3.0, 3), minlength=n)
+    vertex_area = vertex_areas(F, face_area, n)
     flat = c <= depth
     keep = flat[e[:, 0]] & flat[e[:, 1]]
     flat_graph = sp.coo_matrix((np.ones(int(keep.sum())), (e[keep, 0], e[keep, 1])), shape=(n, n))

@@ -263,6 +263,12 @@ def _face_areas(vertices: np.ndarray, faces: np.ndarray) -> np.ndarray:
     return 0.5 * np.sqrt(np.einsum("ij,ij->i", cross, cross))
 
 
+def _unique_edges(faces: np.ndarray) -> np.ndarray:
+    """(E, 2) int64: the distinct face sides as sorted vertex pairs (row order)."""
+    sides = np.sort(np.concatenate([faces[:, [0, 1]], faces[:, [1, 2]], faces[:, [2, 0]]]), axis=1)
+    return np.unique(sides, axis=0)
+
+
 def _readonly(a: np.ndarray) -> np.ndarray:
     a.setflags(write=False)
     return a
@@ -454,9 +460,7 @@ class Mesh:
     @cached_property
     def edges(self) -> np.ndarray:
         """(E, 2) int64: the distinct face sides as sorted vertex pairs (row order)."""
-        F = self.faces
-        sides = np.sort(np.concatenate([F[:, [0, 1]], F[:, [1, 2]], F[:, [2, 0]]]), axis=1)
-        return _readonly(np.unique(sides, axis=0))
+        return _readonly(_unique_edges(self.faces))
 
     @property
     def n_vertices(self) -> int:
