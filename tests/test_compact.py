@@ -145,3 +145,49 @@ def test_the_fused_mirrors_of_three_copies_are_split_into_one_symmetry_each():
     # not split when asked not to
     out = compact_scales(T, raw, h=1.0, max_distortion=0.03, max_involution=0.03, min_part=None)
     assert len(out[0].symmetries) == 1
+
+
+def _copies_on_a_bar():
+    """Three copies of 30 samples hung by their middles (half a spacing down) from a bar of 90 samples, at
+    14.5 + 30 k, between two bar samples: a tree, so distances add along it."""
+    pos, copy = X % 30, (X // 30).astype(int)
+    attach = 14.5 + 30.0 * np.arange(3)
+    up = np.abs(pos - 14.5) + 0.5  # a copy's sample to the bar
+    T = np.zeros((2 * N, 2 * N))
+    T[:N, :N] = np.where(copy[:, None] == copy[None, :], np.abs(pos[:, None] - pos[None, :]),
+                         up[:, None] + up[None, :] + np.abs(attach[copy][:, None] - attach[copy][None, :]))
+    T[N:, N:] = D
+    T[:N, N:] = up[:, None] + np.abs(attach[copy][:, None] - X[None, :])
+    T[N:, :N] = T[:N, N:].T
+    return T, copy
+
+
+def test_the_fused_mirrors_of_copies_on_a_base_held_still_are_split():
+    # one map mirrors every copy about its middle and holds the bar still: an isometry of the whole, whose
+    # parts meet only on the bar, where it is the identity (a thin base: 2D Family scenes)
+    T, copy = _copies_on_a_bar()
+    every = np.arange(2 * N)
+    fused = _map(every, np.r_[np.concatenate([o[::-1] for o in OBJECTS]), N + X.astype(np.int64)], T)
+    assert fused.distortion_p90 == 0 and fused.involution_error == 0
+    out = compact_scales(T, (_scale(20.0, _sym(every, fused)),), h=1.0, max_distortion=0.03, max_involution=0.03)
+    assert len(out) == 1 and len(out[0].symmetries) == 3
+    for s in out[0].symmetries:  # each copy alone; the bar, held still, is no part of any
+        np.testing.assert_array_equal(s.samples, OBJECTS[int(copy[s.samples[0]])])
+    # the scene's mirror factors the same way (outer copies swapped over the bar, the middle one onto
+    # itself, joined where the map holds its axis still) but its factors' widths differ: it stays whole
+    whole = _map(every, np.r_[N - 1 - X.astype(np.int64), 2 * N - 1 - X.astype(np.int64)], T)
+    assert whole.distortion_p90 == 0
+    out = compact_scales(T, (_scale(60.0, _sym(every, whole)),), h=1.0, max_distortion=0.03, max_involution=0.03,
+                         near=None)
+    assert len(out[0].symmetries) == 1
+    np.testing.assert_array_equal(out[0].symmetries[0].samples, every)
+
+
+def test_the_identity_is_no_symmetry():
+    still = _map(OBJECTS[0], OBJECTS[0])
+    assert still.distortion_p90 == 0 and still.involution_error == 0  # an isometry, and an involution
+    out = _compact((_scale(40.0, _sym(OBJECTS[0], still)), _scale(10.0, _sym(OBJECTS[1], _own(1)))))
+    assert len(out) == 1 and [s.raw for s in out[0].symmetries] == [((1, 0),)]
+    # a mirror whose rows move samples by a spacing or less (each sample and its neighbour swapped) too
+    nudge = _map(OBJECTS[2], OBJECTS[2].reshape(-1, 2)[:, ::-1].ravel())
+    assert _compact((_scale(40.0, _sym(OBJECTS[2], nudge)),)) == ()

@@ -9,10 +9,10 @@ torso and legs). The self-maps (:mod:`.maps`) say what each symmetry is, so:
 1. **Consistent maps only.** A map is kept when it is a near-isometry: the
    90th percentile of its distortion and its involution error are both at
    most ``max_distortion`` / ``max_involution`` of L_X (default eps_d: the
-   tolerance criterion (1) gives a pair of distances, at worst) plus one
-   sample spacing (a map between samples is off by up to a spacing where the
-   isometry is exact: 150 samples of an ellipsoid, h = 9% of L_X, give its
-   mirrors a distortion p90 of 6-8%). A map that
+   tolerance criterion (1) gives a pair of distances, at worst) plus two
+   sample spacings (a map between samples is off by up to a spacing at each
+   end of a pair where the isometry is exact: 150 samples of an ellipsoid,
+   h = 9% of L_X, give its mirrors a distortion p90 of 6-8%). A map that
    repeats a better one of the same symmetry on its own extent (its extent
    80% inside the other's, half its rows the other's within 2 h) is a
    fragment and goes. A symmetry with no map left is dropped.
@@ -25,10 +25,15 @@ torso and legs). The self-maps (:mod:`.maps`) say what each symmetry is, so:
    middle figure's mirror of a Family scene is the whole scene's mirror:
    without ``near`` it would be that one's repeat).
    A domain whose parts the maps keep apart (no sample of one within two
-   spacings of another, no row from one to another) is split into one
-   symmetry per part: the SCM fuses the own mirrors of several copies at
-   one scale into one cluster (the paper's Fig. 10 limit), whose map is
-   then the three mirrors at once.
+   spacings of another but where the maps hold both still, no row from one
+   to another) is split into one symmetry per part when the parts' widths
+   are alike: the SCM fuses the own mirrors of several copies at one scale
+   into one cluster (the paper's Fig. 10 limit), whose map is then the
+   three mirrors at once, the base between them held still. Parts of
+   unlike widths are factors of one isometry (the scene's mirror: outer
+   copies swapped, the middle one mirrored) and stay one symmetry. A map
+   that holds most samples still (median d(x, f(x)) at most a spacing) is
+   the identity and goes.
 3. **Repeats merged.** A symmetry repeats an earlier one (of a larger scale)
    when their domains overlap at IoU >= ``repeat_iou`` (or it lies inside
    the earlier one and covers half of it) and half of its rows are the
@@ -58,6 +63,12 @@ from ..results import Scale, Symmetry
 CONFIDENT = 0.5
 #: samples this many spacings apart are neighbours when a domain is split into the parts its maps keep apart
 LINK = 2.0
+#: a row that moves a sample at most this many spacings holds it still; a map whose median row does is
+#: the identity (nearest-sample images put a mirror's axis within a spacing of itself)
+STILL = 1.0
+#: a map that holds this share of its rows still is the identity; a symmetry whose best map holds half
+#: still (once the parts it holds still are split off) is too
+IDENTITY_Q = 90.0
 #: share of a map's extent inside another's for it to be a fragment, and of a symmetry's domain inside a
 #: larger one's for that one to be its parent
 INSIDE = 0.8
@@ -127,14 +138,18 @@ class _Entry:
 
 
 def _kept_maps(D, sym, h, max_distortion, max_involution):
-    """Step 1 for one symmetry: its consistent maps that are no fragment of a better one, with extents."""
+    """Step 1 for one symmetry: its consistent maps that are no fragment of a better one, with extents.
+
+    Maps that hold half their rows still come after the others (a mirror of copies on a base held still
+    is a symmetry once the base is split off; the identity on part of a mirror's domain is not its best map).
+    """
     n = len(D)
     maps, images, extents = [], [], []
-    for m in sym.maps:
+    for m in sorted(sym.maps, key=lambda m: width(D, m) <= STILL * h):
         if not consistent(m, max_distortion, max_involution):
             continue
         e = extent(m)
-        if len(e) == 0:
+        if len(e) == 0 or width(D, m, IDENTITY_Q) <= STILL * h:
             continue
         if any(_inside(e, f) >= INSIDE and explained(D, [g], m, h) >= AGREE for f, g in zip(extents, images)):
             continue
@@ -144,10 +159,10 @@ def _kept_maps(D, sym, h, max_distortion, max_involution):
     return maps, images, extents
 
 
-def width(D, m) -> float:
-    """A map's median geodesic width d(x, f(x)) over its confident rows."""
+def width(D, m, q: float = 50.0) -> float:
+    """A map's median geodesic width d(x, f(x)) over its confident rows (or its ``q``-th percentile)."""
     ok = m.confidence >= CONFIDENT
-    return float(np.median(D[m.source[ok], m.target[ok]])) if ok.any() else 0.0
+    return float(np.percentile(D[m.source[ok], m.target[ok]], q)) if ok.any() else 0.0
 
 
 def _entry_of(D, sym, key, h, max_distortion, max_involution, sibling_width, near):
@@ -182,15 +197,17 @@ def _entry_of(D, sym, key, h, max_distortion, max_involution, sibling_width, nea
     return _Entry(dom, [maps[i] for i in group], [images[i] for i in group], sym.coverage, (key,))
 
 
-def _parts(D, entry, h, min_part, adjacency, L):
+def _parts(D, entry, h, min_part, adjacency, L, sibling_width):
     """The entry split into the parts of its domain that its maps keep apart, or [entry].
 
-    Samples within ``LINK`` spacings of each other (``adjacency``, sparse), and
-    each sample and its image, are linked; the connected groups of the domain are independent
-    symmetries when there are several of at least ``min_part`` samples: the
-    SCM fuses the own mirrors of three copies of one object at one scale into
-    one cluster (the paper's Fig. 10 limit), and their maps, each copy onto
-    itself, then make one map of three parts that never meet.
+    Samples within ``LINK`` spacings of each other (``adjacency``, sparse)
+    that a map moves, and each sample and its image, are linked; the
+    connected groups of the domain are independent symmetries when there are
+    several of at least ``min_part`` samples whose maps' widths are alike
+    (within ``sibling_width``): the SCM fuses the own mirrors of three copies
+    of one object at one scale into one cluster (the paper's Fig. 10 limit),
+    and their maps, each copy onto itself, then make one map of three parts
+    that meet only where it holds the base still.
     """
     from scipy.sparse import coo_matrix
     from scipy.sparse.csgraph import connected_components
@@ -200,6 +217,7 @@ def _parts(D, entry, h, min_part, adjacency, L):
     local = np.full(n, -1, np.int64)
     local[dom] = np.arange(len(dom))
     r, c = adjacency[dom][:, dom].nonzero()
+    r, c = _moving_links(D, entry.images, dom, r, c, h)
     rows, cols = [r], [c]
     for g in entry.images:
         x = dom[g[dom] >= 0]
@@ -226,7 +244,37 @@ def _parts(D, entry, h, min_part, adjacency, L):
                 images.append(sub.image(n))
         if maps:
             out.append(_Entry(part, maps, images, entry.coverage, entry.raw))
+    # parts the maps hold still (a base between copies, each sample its own image) are no symmetry; the
+    # rest are the own mirrors of copies when their widths are alike, else factors of one isometry (the
+    # scene's mirror: the outer copies swapped, the middle one onto itself, joined on its axis) kept whole
+    w = [width(D, e.maps[0]) for e in out]
+    moving = [i for i, x in enumerate(w) if x > STILL * h]
+    if len(moving) > 1:
+        out, w = [out[i] for i in moving], [w[i] for i in moving]
+    if len(out) > 1 and max(w) > sibling_width * max(min(w), 1e-12):
+        return [entry]
     return out or [entry]
+
+
+def _moving_links(D, images, dom, r, c, h):
+    """The neighbour links (``dom[r]``, ``dom[c]``) that some map moves: a link whose two ends every map
+    with images for both holds still (within ``STILL`` spacings) is cut.
+
+    The own mirrors of copies on a base, found as one map, are an isometry of
+    the whole (the base onto itself, each copy mirrored about its stem), but
+    one that factors: the copies meet only where the map is the identity.
+    """
+    x, y = dom[r], dom[c]
+    still, seen = np.ones(len(r), bool), np.zeros(len(r), bool)
+    for g in images:
+        gx, gy = g[x], g[y]
+        both = (gx >= 0) & (gy >= 0)
+        held = np.zeros(len(r), bool)
+        held[both] = (D[x[both], gx[both]] <= STILL * h) & (D[y[both], gy[both]] <= STILL * h)
+        still &= held | ~both
+        seen |= both
+    keep = ~(still & seen)
+    return r[keep], c[keep]
 
 
 def _restricted(D, m, sel, part, L):
@@ -302,7 +350,7 @@ def compact_scales(D: np.ndarray, scales, *, h: float, max_distortion: float, ma
     scales : the raw scales (``Scale`` objects whose symmetries carry maps), largest scale first.
     h : sample spacing.
     max_distortion, max_involution : a kept map's distortion p90 and involution error, in units of L_X,
-        beyond one sample spacing (h / L_X is added to both).
+        beyond a sample spacing at each end of a pair (2 h / L_X is added to both).
     repeat_iou : two symmetries whose domains overlap this much and whose maps agree are one.
     level_ratio : scales whose widths lie within this factor of the level's largest are one level.
     sibling_width : maps of one symmetry whose widths lie within this factor are parts of one permutation.
@@ -319,7 +367,7 @@ def compact_scales(D: np.ndarray, scales, *, h: float, max_distortion: float, ma
     from scipy.sparse import csr_matrix
 
     L = float(D.max())
-    slack = h / L
+    slack = 2.0 * h / L  # an exact isometry between samples is off by up to a spacing at each end
     adjacency = csr_matrix(D <= LINK * h) if min_part else None
     within = None if near is None else csr_matrix(D <= near * h)
     max_distortion, max_involution = max_distortion + slack, max_involution + slack
@@ -332,7 +380,9 @@ def compact_scales(D: np.ndarray, scales, *, h: float, max_distortion: float, ma
             new = _entry_of(D, sym, (k, j), h, max_distortion, max_involution, sibling_width, within)
             if new is None:
                 continue
-            for new in _parts(D, new, h, min_part, adjacency, L) if min_part else [new]:
+            for new in _parts(D, new, h, min_part, adjacency, L, sibling_width) if min_part else [new]:
+                if width(D, new.maps[0]) <= STILL * h:  # most of it held still: the identity
+                    continue
                 # a repeat of a larger scale's symmetry (or of this one's) is merged there
                 _merge_into(D, [e for lev in levels for e in lev[1]] + entries, new, h, repeat_iou, entries)
         if not entries:
