@@ -191,3 +191,18 @@ def test_the_identity_is_no_symmetry():
     # a mirror whose rows move samples by a spacing or less (each sample and its neighbour swapped) too
     nudge = _map(OBJECTS[2], OBJECTS[2].reshape(-1, 2)[:, ::-1].ravel())
     assert _compact((_scale(40.0, _sym(OBJECTS[2], nudge)),)) == ()
+
+
+def test_one_objects_mirror_is_carried_by_the_scenes_map_to_the_object_it_maps_to():
+    # object 0's own mirror found, object 2's not: the scene's mirror g maps object 0 onto object 2, so
+    # g f g^-1 (y -> 149 - y) is object 2's own mirror
+    raw = (_scale(60.0, _sym(np.arange(N), WHOLE)), _scale(15.0, _sym(OBJECTS[0], _own(0))))
+    out = _compact(raw, near=0.5)
+    assert len(out) == 2 and len(out[1].symmetries) == 2
+    carried = next(s for s in out[1].symmetries if s.samples[0] == 60)
+    np.testing.assert_array_equal(carried.samples, OBJECTS[2])
+    np.testing.assert_array_equal(carried.map.target, 149 - carried.map.source)
+    assert carried.map.distortion_p90 == 0 and carried.parent == (0, 0) and carried.raw == ((1, 0),)
+    # the middle object is mapped onto itself, not apart: nothing is carried there; and not when asked not to
+    assert not any(np.isin(s.samples, OBJECTS[1]).any() for s in out[1].symmetries)
+    assert len(_compact(raw, near=0.5, transport=False)[1].symmetries) == 1

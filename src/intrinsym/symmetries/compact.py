@@ -43,7 +43,13 @@ torso and legs). The self-maps (:mod:`.maps`) say what each symmetry is, so:
    (the paper's scale, a median pair width) hold one level of the hierarchy
    (TOSCA cat scene: each cat's own mirror at three scales of widths 34-43,
    one per cat) and are merged, largest first, repeats merged again.
-5. **Containment.** Each symmetry names the smallest symmetry with a larger
+5. **Carried symmetries.** A symmetry f of a part A, and a map g of a
+   larger symmetry holding A that maps A onto a part B apart from it, give
+   g f g^-1, a symmetry of B: one copy's own mirror carried by the scene's
+   map to another copy is that copy's own mirror, where the voting or the
+   SCM missed it. Kept at f's level when it is a consistent map and B holds
+   no symmetry yet (IoU below a half with every one).
+6. **Containment.** Each symmetry names the smallest symmetry with a larger
    domain that holds 80% of its own (``parent``): the hierarchy the paper
    draws (group, object, limb). By domains, not by scales: the body's mirror
    holds the legs' maps, whose widths d(x, f(x)) are the larger.
@@ -289,6 +295,17 @@ def _restricted(D, m, sel, part, L):
                    coverage=float(np.isin(part, src[ok]).mean()), reach=len(src) / len(D))
 
 
+def _scored_rows(D, src, tgt, part, L):
+    """A carried map's rows (voted by none, confident) with its scores."""
+    return _restricted(D, _Rows(src, tgt), np.ones(len(src), bool), part, L)
+
+
+class _Rows:
+    def __init__(self, source, target):
+        self.source, self.target = source, target
+        self.confidence, self.voted = np.ones(len(source)), np.zeros(len(source), bool)
+
+
 def _repeat_of(D, entries, new, h, repeat_iou):
     """The entry that ``new`` repeats (step 3), or None.
 
@@ -341,7 +358,7 @@ def _fold(D, entries, h):
 def compact_scales(D: np.ndarray, scales, *, h: float, max_distortion: float, max_involution: float,
                    repeat_iou: float = 0.8, level_ratio: float = 1.3,
                    sibling_width: float = 2.0, near: float | None = 4.0,
-                   min_part: int | None = 20) -> tuple[Scale, ...]:
+                   min_part: int | None = 20, transport: bool = True) -> tuple[Scale, ...]:
     """The compact scales (see the module's text) of raw ``scales`` (largest first, with maps).
 
     Parameters
@@ -357,6 +374,8 @@ def compact_scales(D: np.ndarray, scales, *, h: float, max_distortion: float, ma
     near : a domain is its maps' extents within this many sample spacings of its cluster (None: all of them).
     min_part : parts of a domain that its maps keep apart, of at least this many samples, are split into
         symmetries of their own (None: never split).
+    transport : carry each symmetry by the maps of the larger ones that hold it onto the parts they map
+        it to (step 5).
 
     Returns
     -------
@@ -393,7 +412,46 @@ def compact_scales(D: np.ndarray, scales, *, h: float, max_distortion: float, ma
             levels[-1][2].append(sc)
         else:
             levels.append([sc.scale, entries, [sc]])
+    if transport:
+        _transport(D, levels, h, repeat_iou, max_distortion, max_involution, L)
     return _scales_of(D, levels, h, scales)
+
+
+def _transport(D, levels, h, repeat_iou, max_distortion, max_involution, L):
+    """Each symmetry carried by the larger levels' maps onto the parts they map its domain to.
+
+    If f is an isometry of a part A and g maps A isometrically onto B, then
+    g f g^-1 is one of B: one copy's own mirror, carried by the scene's map
+    from that copy to another, is the other's own mirror, where the voting or
+    the SCM missed it (a third centaur of a Ballet scene). Kept when it is a
+    near-isometry and B holds no symmetry of the level yet.
+    """
+    n = len(D)
+    for k in range(1, len(levels)):
+        for e in list(levels[k][1]):
+            f = e.images[0]
+            holders = [p for lev in levels[:k] for p in lev[1] if _inside(e.domain, p.domain) >= INSIDE]
+            for g in [g for p in holders for g in p.images]:
+                if (g[e.domain] >= 0).mean() < INSIDE:
+                    continue
+                B = np.unique(g[e.domain[g[e.domain] >= 0]])
+                if _inside(B, e.domain) >= 1.0 - INSIDE or any(_iou(B, o.domain) >= HALF for lev in levels
+                                                         for o in lev[1]):
+                    continue
+                back = np.full(n, -1, np.int64)
+                ok = e.domain[g[e.domain] >= 0]
+                back[g[ok][::-1]] = ok[::-1]  # the first source of each image
+                x = back[B]
+                fx = np.where(x >= 0, f[np.maximum(x, 0)], -1)
+                z = np.where(fx >= 0, g[np.maximum(fx, 0)], -1)
+                keep = z >= 0
+                if keep.sum() < 2:
+                    continue
+                src, tgt = B[keep], z[keep]
+                m = _scored_rows(D, src, tgt, B, L)
+                if consistent(m, max_distortion, max_involution) and width(D, m) > STILL * h:
+                    dom = np.union1d(src, tgt)
+                    levels[k][1].append(_Entry(dom, [m], [m.image(n)], e.coverage, e.raw))
 
 
 def _scales_of(D, levels, h, scales) -> tuple[Scale, ...]:
