@@ -8,6 +8,11 @@ limbs. Scenes (ground truth by construction):
   (its left half and that half mirrored), each on a stem from its lowest
   point to a common bar (``region_copies_on_base``), 500 samples. Each copy's
   own symmetry is its mirror about its own axis.
+- **2D Ballet**: the generated Family figure (``figures_on_base``'s: one
+  leg, torso, head, two two-segment arms) in three poses, its arms bent at
+  the shoulders and elbows, on a thin arched base, 500 samples; each
+  dancer's own symmetry swaps its arms (intrinsic, near-isometric: round
+  joints). Two pose sets, A and B; a third, T, is the tuning set's.
 - **3D Ballet**: three TOSCA poses of one class, each standing on a common
   bar (``mesh_copies_on_base``), 3,000 samples; each pose's own symmetry is
   its left-right mirror (near-isometric copies).
@@ -22,11 +27,14 @@ one). Single meshes: the number of scales and of symmetries, raw and
 compact.
 
 Protocol: the compact result's values were chosen looking at TUNING only
-(2D Family of bell-1, crown-1 and fork-1, seeds 0, 4-6; the TOSCA cat 0, 1,
-2 scene, seed 0; centaur0, seeds 0 and 1); its thresholds on the maps are
-eps_d (not tuned). fork-1 joined the tuning set after a first held-out run
-showed thin silhouettes failing (docs/decisions.md). Every row below is held
-out: other classes, other seeds. Sections of this page measured before this
+(2D Family of bell-1, crown-1, fork-1, Glas-1, key-1, octopus-1, pencil-1,
+spoon-1 and tree-1, seeds 0, 4-6; 2D Ballet poses T, seeds 0, 4-6; the
+TOSCA cat 0, 1, 2 scene, seeds 0 and 4, and centaur 0, 1, 2, seeds 0 and 4;
+centaur0, seeds 0 and 1); its thresholds on the maps are eps_d (not tuned).
+fork-1 joined the tuning set after a first held-out run showed thin
+silhouettes failing, the six other classes before the identity and split
+rules were changed (docs/decisions.md). Every row below is held out: other
+classes, other poses, other seeds. Sections of this page measured before this
 one ran on the raw scales (the compact result did not exist).
 """
 
@@ -37,8 +45,9 @@ import numpy as np
 from ._common import f2, progress, span, table
 
 GOAL = 0.5
-TUNING = {"2D": ["bell-1", "crown-1", "fork-1"], "3D": [("cat", [0, 1, 2])], "single": ["3d/tosca/centaur0.off"],
-          "seeds": [0, 4, 5, 6], "3D seeds": [0], "single seeds": [0, 1]}
+TUNING = {"2D": ["bell-1", "crown-1", "fork-1", "Glas-1", "key-1", "octopus-1", "pencil-1", "spoon-1", "tree-1"],
+          "2D Ballet": ["T"], "3D": [("cat", [0, 1, 2]), ("centaur", [0, 1, 2])], "single": ["3d/tosca/centaur0.off"],
+          "seeds": [0, 4, 5, 6], "3D seeds": [0, 4], "single seeds": [0, 1]}
 FAMILY = ["Heart-1", "apple-1", "bottle-01", "jar-1", "cup-1", "hat-1"]
 BALLET = [("wolf", [0, 1, 2]), ("dog", [0, 1, 2])]
 #: 3D Family: three copies of one pose (exactly isometric to each other)
@@ -238,6 +247,100 @@ def _family(ctx, name, seed):
     return region, res, lab, diagnosis(res, *_mirror_pairs_2d(res, image, lab, 3), lab)
 
 
+#: 2D Ballet poses: (upper arm, forearm) directions in degrees from the horizontal, pointing outward, for
+#: the left then the right arm of a figure; REST is the Family figure's (generate._figure)
+REST = (-16.7, 68.2)
+POSES = {"A": [(REST, REST), ((20.0, 90.0), (-45.0, -30.0)), ((5.0, 120.0), (-30.0, 40.0))],
+         "B": [((-45.0, -30.0), (20.0, 90.0)), ((-30.0, 40.0), REST), ((20.0, 90.0), (5.0, 120.0))],
+         # the tuning set's (issue 17's protocol): not in the benchmark's rows
+         "T": [((5.0, 120.0), REST), ((-30.0, 40.0), (-45.0, -30.0)), (REST, (20.0, 90.0))]}
+#: a dancer's axis to the next one's (its arms reach 12.6 at most)
+DANCE = 28.0
+
+
+def _arm(x0, y, side, pose):
+    """A dancer's arm (shoulder, elbow, hand) for one side (-1 left, +1 right) and its (upper arm,
+    forearm) directions; the Family figure's segment lengths (5.22 and 5.39)."""
+    (a, b), s = np.radians(pose), float(side)
+    shoulder = np.array([x0 + s * 2.0, y + 12.5])
+    elbow = shoulder + 5.22 * np.array([s * np.cos(a), np.sin(a)])
+    return shoulder, elbow, elbow + 5.39 * np.array([s * np.cos(b), np.sin(b)])
+
+
+def dancers(poses):
+    """A 2D Ballet scene: the Family figure (one leg, torso, head, two two-segment arms) in several poses
+    on a thin arched base; each dancer's own symmetry swaps its arms (an intrinsic mirror, near-isometric:
+    the arms bend at round joints). Returns the region and each dancer's arms (for its mirror pairs)."""
+    import shapely
+    from shapely.geometry import Point
+
+    from intrinsym.shapes.generate import _base, _limb
+    from intrinsym.shapes.region2d import Region2D
+
+    y, parts, arms = 4.0, [], []
+    width = DANCE * len(poses)
+    for k, pose in enumerate(poses):
+        x0 = DANCE * (k + 0.5)
+        parts += [_limb((x0, y - 0.5), (x0, y + 6.5), 1.5, 1.0),
+                  shapely.affinity.scale(Point(x0, y + 10.5).buffer(1.0, quad_segs=16), 3.0, 4.5),
+                  Point(x0, y + 17.0).buffer(2.4, quad_segs=16)]
+        arms.append([])
+        for side, p in zip((-1, 1), pose):
+            sh, el, ha = _arm(x0, y, side, p)
+            parts += [_limb(sh, el, 1.2, 0.9), _limb(el, ha, 0.9, 0.6)]
+            arms[-1].append((sh, el, ha))
+    region = shapely.simplify(shapely.union_all([_base(width, y, 0.4, 0.8)] + parts), 1e-9)
+    if region.geom_type != "Polygon" or len(region.interiors):
+        raise ValueError("dancers touch each other or themselves")
+    return Region2D.from_polygon(np.asarray(region.exterior.coords)[:-1], source=f"2D Ballet, poses {poses}"), arms
+
+
+def _dancer_pairs(res, arms, lab):
+    """Each dancer's own mirror as sample pairs: a sample and the sample nearest its image (the other arm's
+    point at the same place along the segment and across it, mirrored; on the body, the mirror about the
+    dancer's axis)."""
+    from scipy.spatial import cKDTree
+
+    X = np.asarray(res.samples.positions)
+    tree = cKDTree(X)
+    pairs, copy_of = [], []
+    for k, sides in enumerate(arms):
+        x0 = DANCE * (k + 0.5)
+        idx = np.flatnonzero(lab == k + 1)
+        img = X[idx].copy()
+        img[:, 0] = 2 * x0 - img[:, 0]
+        near = np.full(len(idx), np.inf)
+        for s, other in ((0, 1), (1, 0)):
+            for seg in (0, 1):
+                a, b = sides[s][seg], sides[s][seg + 1]
+                u = (b - a) / np.linalg.norm(b - a)
+                n = np.array([-u[1], u[0]])
+                t, q = (X[idx] - a) @ u, (X[idx] - a) @ n
+                d = np.hypot(np.clip(t, 0, np.linalg.norm(b - a)) - t, q)
+                c, e = sides[other][seg], sides[other][seg + 1]
+                v = (e - c) / np.linalg.norm(e - c)
+                m = np.array([-v[1], v[0]])
+                on = (d < near) & (d < 1.3) & (np.hypot(X[idx, 0] - x0, X[idx, 1] - 14.5) > 3.2)
+                img[on] = c + t[on, None] * v - q[on, None] * m  # the mirror reverses the side across
+                near[on] = d[on]
+        _, j = tree.query(img)
+        far = np.linalg.norm(X[idx] - X[j], axis=1) > 2 * res.samples.spacing
+        keep = [(a, b) for a, b in zip(idx[far], j[far]) if a < b]
+        pairs += keep
+        copy_of += [k + 1] * len(keep)
+    return np.array(pairs, np.int64).reshape(-1, 2), np.array(copy_of)
+
+
+def _ballet_2d(ctx, name, seed):
+    from intrinsym.detect import detect
+    from intrinsym.shapes.generate import figure_index
+
+    region, arms = dancers(POSES[name])
+    res = detect(region, rng=seed, cache=True, n_samples=ctx.pick(500, 200))
+    lab = figure_index(np.asarray(res.samples.positions), len(arms), DANCE)
+    return region, res, lab, diagnosis(res, *_dancer_pairs(res, arms, lab), lab)
+
+
 def _row(scene, kind, seed, shape, res, lab, n, diag):
     g, obj = level_scores(res.scales, lab, n)
     rg, robj = level_scores(res.raw_scales, lab, n)
@@ -261,10 +364,19 @@ def run(ctx) -> dict:
         for seed in ctx.pick(SEEDS, SEEDS[:1]):
             progress(f"levels: 2D Family {name}, seed {seed}")
             region, res, lab, diag = _family(ctx, name, seed)
-            rows.append(_row(f"2D Family, 3 x {name}", "2D", seed, region, res, lab, 3, diag))
+            rows.append(_row(f"2D Family, 3 x {name}", "2D Family", seed, region, res, lab, 3, diag))
             if not figures and _render_installed():
                 figures.append({"shape": f"2D Family, 3 x {name}, seed {seed}",
                                 **overview(ctx, region, res, "family")})
+    for name in ctx.pick([p for p in POSES if p not in TUNING["2D Ballet"]], ["A"]):
+        for seed in ctx.pick(SEEDS, SEEDS[:1]):
+            progress(f"levels: 2D Ballet {name}, seed {seed}")
+            region, res, lab, diag = _ballet_2d(ctx, name, seed)
+            rows.append(_row(f"2D Ballet, poses {name}", "2D Ballet", seed, region, res, lab, len(POSES[name]),
+                             diag))
+            if len(figures) == 1 and _render_installed():
+                figures.append({"shape": f"2D Ballet, poses {name}, seed {seed}",
+                                **overview(ctx, region, res, "ballet")})
     scenes3d = [("3D Ballet", c, p) for c, p in BALLET] + [("3D Family", c, p) for c, p in FAMILY_3D]
     for title, cls, poses in ctx.pick(scenes3d, [("3D Ballet", "cat", [0, 1, 2])]):
         rels = [f"3d/tosca/{cls}{k}.off" for k in poses]
@@ -311,8 +423,8 @@ def _share(rows, key):
 
 
 #: What each scale of the overview figures holds, written by looking at them (larger views, three
-#: directions, of the same runs: seed 1, 3,000 samples, enhanced labels): (date, scales then, captions).
-#: A figure whose number of scales has changed since shows only its automatic captions.
+#: directions, of the same runs: seed 1, 3,000 samples, enhanced labels): (date, the automatic captions'
+#: digest then, captions). A figure whose result has changed since shows only its automatic captions.
 LOOKED = {
     "levels_family.png": ("2026-12-21", 2, [
         "0: the scene's mirror: the three hearts, their stems and the bar (498 of 500 samples)",
@@ -358,9 +470,16 @@ LOOKED = {
 }
 
 
+def _digest(f) -> str:
+    """A figure's automatic captions, hashed: what was looked at is shown only for the same result."""
+    import hashlib
+
+    return hashlib.sha1("\n".join(f["caption"]).encode()).hexdigest()[:10]
+
+
 def _looked(f) -> list[str]:
     seen = LOOKED.get(f["figure"])
-    if seen is None or seen[1] != len(f["caption"]):
+    if seen is None or seen[1] != _digest(f):
         return []
     return [f"Looked at ({seen[0]}):", "", *[f"- {c}" for c in seen[2]], "", "<details><summary>automatic "
             "captions (samples per symmetry; its parent as scale.symmetry)</summary>", ""]
@@ -407,7 +526,7 @@ def render(res: dict, ctx, figures) -> str:
         return "Skipped: the MPEG-7 and TOSCA shapes are absent."
     out = [__doc__.split("\n\n", 1)[1].strip(), ""]
     summary = []
-    for kind in ("2D", "3D", "3D Ballet", "3D Family"):
+    for kind in ("2D", "2D Family", "2D Ballet", "3D", "3D Ballet", "3D Family"):
         rs = [r for r in rows if r["kind"] == kind]
         if not rs:
             continue
