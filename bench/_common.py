@@ -97,7 +97,7 @@ def progress(msg: str) -> None:
 
 def warm_up() -> None:
     """Load numba's compiled code (cached on disk) outside any timing: one tiny 2D and one tiny 3D run."""
-    from intrinsym.detect import detect
+    from intrinsym.pipeline import detect
     from intrinsym.shapes.generate import figures_on_base, figures_on_base_mesh
 
     detect(figures_on_base(2), n_samples=150, rng=0, cache=False)

@@ -16,7 +16,7 @@ from ._common import peak_rss_gb, warm_up
 def main() -> None:
     path, n, seed = sys.argv[1], int(sys.argv[2]), int(sys.argv[3])
     from intrinsym import _log, load_shape
-    from intrinsym.detect import detect
+    from intrinsym.pipeline import detect
 
     _log.set_progress(False)
     warm_up()

@@ -43,7 +43,7 @@ GOAL = 0.5
 
 
 def _params(overrides, kind):
-    from intrinsym.detect import KIND_DEFAULTS
+    from intrinsym.pipeline import KIND_DEFAULTS
 
     out = {}
     for k, v in overrides.items():
@@ -56,7 +56,7 @@ def _params(overrides, kind):
 
 def run(ctx) -> dict:
     from intrinsym import load_shape
-    from intrinsym.detect import detect
+    from intrinsym.pipeline import detect
     from intrinsym.shapes.generate import figures_on_base, figures_on_base_mesh
 
     from .features import score, tosca_truth

@@ -128,7 +128,7 @@ def run(ctx) -> dict:
     from scipy.sparse.csgraph import dijkstra
 
     from intrinsym import load_shape
-    from intrinsym.detect import detect
+    from intrinsym.pipeline import detect
     from intrinsym.outputs import shape_labels
 
     from .levels import _render_installed

@@ -86,11 +86,11 @@ def _labels_2d(image, points):
 
 def run(ctx) -> dict:
     from intrinsym import load_shape
-    from intrinsym.detect import detect
+    from intrinsym.pipeline import detect
     from intrinsym.shapes.compose import mesh_copies_on_base, region_copies_on_base
     from intrinsym.shapes.region2d import image_mask
 
-    from intrinsym.detect import DEFAULTS
+    from intrinsym.pipeline import DEFAULTS
 
     rows = []
     for name in ctx.pick(SILHOUETTES, SILHOUETTES[:1]):

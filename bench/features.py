@@ -68,7 +68,7 @@ def score(mesh, res, vertices, gt, seed):
 
 def run(ctx) -> dict:
     from intrinsym import load_shape
-    from intrinsym.detect import detect
+    from intrinsym.pipeline import detect
     from intrinsym.evaluation import symmetric_feature_pairs
 
     rows = []

@@ -18,7 +18,7 @@ MAP = "groundtruth/kids/kids_sym_0based.txt"
 
 def run(ctx) -> dict:
     from intrinsym import load_shape
-    from intrinsym.detect import detect
+    from intrinsym.pipeline import detect
     from intrinsym.evaluation import map_agreement
 
     if not ctx.has(MAP) or not ctx.has("3d/kids"):

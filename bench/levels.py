@@ -234,7 +234,7 @@ def variants(shape, res, D=None) -> dict:
 
 
 def _family(ctx, name, seed):
-    from intrinsym.detect import detect
+    from intrinsym.pipeline import detect
     from intrinsym.shapes.compose import region_copies_on_base
     from intrinsym.shapes.region2d import image_mask
 
@@ -332,7 +332,7 @@ def _dancer_pairs(res, arms, lab):
 
 
 def _ballet_2d(ctx, name, seed):
-    from intrinsym.detect import detect
+    from intrinsym.pipeline import detect
     from intrinsym.shapes.generate import figure_index
 
     region, arms = dancers(POSES[name])
@@ -354,7 +354,7 @@ def _row(scene, kind, seed, shape, res, lab, n, diag):
 
 def run(ctx) -> dict:
     from intrinsym import load_shape
-    from intrinsym.detect import detect
+    from intrinsym.pipeline import detect
     from intrinsym.shapes.compose import mesh_copies_on_base
 
     rows, figures = [], []

@@ -299,7 +299,7 @@ def scenes_3d(ctx, detect):
 
 
 def run(ctx) -> dict:
-    from intrinsym.detect import detect
+    from intrinsym.pipeline import detect
 
     from . import fmap_baseline
 

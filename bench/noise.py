@@ -17,7 +17,7 @@ SEEDS = [0, 1]
 
 def run(ctx) -> dict:
     from intrinsym import load_shape
-    from intrinsym.detect import detect
+    from intrinsym.pipeline import detect
 
     from .features import TOLERANCE, score, tosca_truth
 

@@ -30,7 +30,7 @@ def _timed(f):
 
 def _row(ctx, rel: str, n: int, **prepare) -> dict:
     from intrinsym import load_shape
-    from intrinsym.detect import detect
+    from intrinsym.pipeline import detect
     from intrinsym.distances import _compute, _symmetric, intrinsic_distances, make_solver
     from intrinsym.sampling import sample_shape
     from intrinsym.shapes.prepare import prepare_mesh

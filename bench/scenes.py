@@ -18,7 +18,7 @@ GOAL = 0.5
 
 def scene_run(shape, n_figures, seed, params, voxel=None, n_samples=None, cache=False):
     """One detection; (result, group IoU, [IoU per figure])."""
-    from intrinsym.detect import detect
+    from intrinsym.pipeline import detect
     from intrinsym.evaluation import best_match
     from intrinsym.shapes.generate import figure_index
 
@@ -31,7 +31,7 @@ def scene_run(shape, n_figures, seed, params, voxel=None, n_samples=None, cache=
 
 
 def run(ctx) -> dict:
-    from intrinsym.detect import PAPER
+    from intrinsym.pipeline import PAPER
     from intrinsym.shapes.generate import figures_on_base, figures_on_base_mesh
 
     seeds2 = ctx.pick(list(range(14)), [0])
@@ -69,7 +69,7 @@ def render(res: dict, ctx, figures) -> str:
            "flattened so that no part is a surface of revolution with a symmetry for every rotation). Per run: "
            "*group* = best IoU over samples of a non-void symmetry with all figures together; *each figure* = the "
            "worst over the figures of the best IoU with that figure at a smaller scale than the group's match. "
-           f"A run meets the criterion at IoU >= {GOAL}. The paper's literal values (`intrinsym.detect.PAPER`) run "
+           f"A run meets the criterion at IoU >= {GOAL}. The paper's literal values (`intrinsym.pipeline.PAPER`) run "
            "on the first three seeds.", "",
            table(["scene", "parameters", "seeds", "figures together", "each figure", "group IoU", "worst figure IoU",
                   "scales", "after distances s"], rows, "lllrrrrrr"), "",
@@ -89,5 +89,5 @@ def render(res: dict, ctx, figures) -> str:
                    f"{span([r['group'] for r in paper])}: with tol = 0, fractions p_e/p_t of N and sigma = 0.01, "
                    "voting "
                    "keeps few short pairs and the SCM is nearly all zero (the defaults' comments in "
-                   "`src/intrinsym/detect.py` give each change and what it bought).")
+                   "`src/intrinsym/pipeline.py` give each change and what it bought).")
     return "\n".join(out)

@@ -37,7 +37,7 @@ REPEATS = 3
 
 def _table1(ctx):
     from intrinsym import load_shape
-    from intrinsym.detect import detect
+    from intrinsym.pipeline import detect
 
     rows = {}
     warm_up()
@@ -68,7 +68,7 @@ def _pyemd(ctx):
         import pyemd
     except ImportError:
         return None
-    from intrinsym.detect import detect
+    from intrinsym.pipeline import detect
     from intrinsym.scales.emd import emd_hat_matrix, ground_distance_matrix
     from intrinsym.shapes.generate import figures_on_base
 

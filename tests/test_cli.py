@@ -382,7 +382,7 @@ def test_sigterm_during_detection_leaves_nothing(tmp_path, capsys, monkeypatch):
     import os
     import signal
 
-    import intrinsym.detect as det
+    import intrinsym.pipeline as det
 
     real = det.scales_and_symmetries
 

@@ -8,7 +8,7 @@ import pytest
 
 from intrinsym import InputError
 from intrinsym.cli import main
-from intrinsym.detect import detect
+from intrinsym.pipeline import detect
 from intrinsym.outputs import FORMAT
 from intrinsym.shapes.generate import figure_index, figures_on_base, figures_on_base_mesh
 
@@ -247,7 +247,7 @@ def test_each_copy_at_a_smaller_scale(n_figures, seed):
 
 
 def test_scale_clusters_from_a_sample_of_the_pairs_match_all_pairs():
-    from intrinsym.detect import _scale_clusters, resolve_parameters
+    from intrinsym.pipeline import _scale_clusters, resolve_parameters
 
     rng = np.random.default_rng(3)
     # three scales: profiles with their mass around bin 2, 5 or 8, and noise
@@ -275,7 +275,7 @@ def test_a_second_idp_width_adds_its_own_scales(scene):
 
 
 def test_an_affinity_with_no_links_is_one_symmetry():
-    from intrinsym.detect import _cluster, _cluster_nested
+    from intrinsym.pipeline import _cluster, _cluster_nested
 
     zero = np.zeros((6, 6))
     np.testing.assert_array_equal(_cluster(zero.copy(), 10, np.random.default_rng(0), 0.99), np.zeros(6))
@@ -287,7 +287,7 @@ def test_an_affinity_with_no_links_is_one_symmetry():
 def test_nested_splits_part_what_one_split_joins():
     """Blocks A and B joined by a short strong chain, C apart: ZP's best split
     is C against the rest (Q = 1); only a second level parts A from B."""
-    from intrinsym.detect import _cluster_nested
+    from intrinsym.pipeline import _cluster_nested
 
     rng = np.random.default_rng(0)
     n, chain = 30, [0, 90, 91, 30]  # A = 0..29, B = 30..59, C = 60..89, chain points 90, 91
@@ -316,7 +316,7 @@ def test_one_mirror_symmetric_figure(seed):
 
 
 def test_paper_flag_and_overrides(tmp_path, capsys):
-    from intrinsym.detect import DEFAULTS, PAPER
+    from intrinsym.pipeline import DEFAULTS, PAPER
 
     assert main(["demo", "--out", str(tmp_path / "p"), "-n", "200", "-q", "--paper", "--sigma-b", "0.3"]) == 0
     got = json.loads((tmp_path / "p" / "result.json").read_text())["parameters"]
@@ -348,7 +348,7 @@ def test_paper_flag_and_overrides(tmp_path, capsys):
 
 
 def test_parameters_resolve_by_kind_of_shape():
-    from intrinsym.detect import DEFAULTS, KIND_DEFAULTS, PAPER, resolve_parameters
+    from intrinsym.pipeline import DEFAULTS, KIND_DEFAULTS, PAPER, resolve_parameters
 
     for kind in ("region2d", "mesh"):
         p = resolve_parameters(kind)
@@ -392,7 +392,7 @@ def _fingerprint(res):
 def test_scm_built_ahead_in_a_thread_gives_the_same_result(scene, monkeypatch):
     import numba
 
-    import intrinsym.detect as det
+    import intrinsym.pipeline as det
 
     if numba.get_num_threads() < 2:
         pytest.skip("one numba thread: the SCM is never built ahead")
@@ -432,7 +432,7 @@ def _distances(res, shape):
 def test_one_ahead_keeps_order_and_runs_at_most_one_ahead():
     import threading
 
-    from intrinsym.detect import _one_ahead
+    from intrinsym.pipeline import _one_ahead
 
     started, lock = [], threading.Lock()
 

@@ -118,7 +118,7 @@ def test_raster_is_for_regions_only():
 def test_written_result_keeps_labels_and_coloured_meshes_that_load_back(tmp_path):
     import trimesh
 
-    from intrinsym.detect import detect
+    from intrinsym.pipeline import detect
     from intrinsym.outputs import write_result
     from intrinsym.outputs.colors import REST, VOID, label_colors
     from intrinsym.shapes.generate import figures_on_base_mesh

@@ -143,7 +143,7 @@ def test_cores_are_one_to_one_disjoint_and_find_a_planted_mirror(seed, n_true, n
 
 @pytest.fixture(scope="module")
 def figure():
-    from intrinsym.detect import detect
+    from intrinsym.pipeline import detect
     from intrinsym.shapes.generate import figures_on_base
 
     shape = figures_on_base(1)  # one mirror-symmetric figure on a base: the mirror is x -> 24 - x
@@ -267,7 +267,7 @@ def test_maps_survive_the_result_files(figure, tmp_path):
 def test_two_copies_of_one_mesh_map_onto_each_other_by_their_vertex_correspondence():
     # the generated scene's two figures are one voxel surface translated by 24: copy 1's vertex at p is
     # copy 2's at p + (24, 0, 0); the scene's mirror sends p to (48 - x, y, z)
-    from intrinsym.detect import detect
+    from intrinsym.pipeline import detect
     from intrinsym.outputs import dense_map, shape_labels
     from intrinsym.shapes.generate import figure_index, figures_on_base_mesh
 

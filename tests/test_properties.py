@@ -12,7 +12,7 @@ from conftest import icosphere
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
-from intrinsym.detect import detect
+from intrinsym.pipeline import detect
 from intrinsym.distances import intrinsic_distances
 from intrinsym.sampling import sample_shape
 from intrinsym.shapes import Mesh, Region2D

@@ -49,7 +49,7 @@ def _expected(labels_row, scale):
 
 
 def test_region_figures_show_one_colour_per_symmetry(tmp_path):
-    from intrinsym.detect import detect
+    from intrinsym.pipeline import detect
     from intrinsym.outputs import shape_labels
     from intrinsym.render import render_figures
     from intrinsym.shapes.generate import figures_on_base
@@ -67,7 +67,7 @@ def test_region_figures_show_one_colour_per_symmetry(tmp_path):
 
 def test_mesh_figures_show_one_colour_per_symmetry(tmp_path):
     pytest.importorskip("pyvista")
-    from intrinsym.detect import detect
+    from intrinsym.pipeline import detect
     from intrinsym.outputs import shape_labels
     from intrinsym.render import render_figures
     from intrinsym.shapes.generate import figures_on_base_mesh
@@ -116,7 +116,7 @@ def test_face_labels_follow_the_majority_of_corners():
 
 
 def test_import_intrinsym_loads_no_plotting_package():
-    code = ("import sys, intrinsym, intrinsym.detect, intrinsym.outputs, intrinsym.cli; "
+    code = ("import sys, intrinsym, intrinsym.pipeline, intrinsym.outputs, intrinsym.cli; "
             "print(sorted(m for m in ('matplotlib', 'pyvista', 'plotly', 'vtk') if m in sys.modules))")
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True).stdout
     assert out.strip() == "[]"
@@ -137,7 +137,7 @@ def test_map_colours_tell_a_mirror_from_the_identity():
 
 
 def test_saved_result_reads_back_whole(tmp_path):
-    from intrinsym.detect import detect
+    from intrinsym.pipeline import detect
     from intrinsym.outputs import result_arrays, result_to_json, write_result
     from intrinsym.outputs.result_json import read_result, shape_of_result
     from intrinsym.shapes.generate import figures_on_base_mesh

@@ -44,7 +44,7 @@ def _chromium(tmp_path, url, *extra):
 
 
 def _report(tmp_path, kind):
-    from intrinsym.detect import detect
+    from intrinsym.pipeline import detect
     from intrinsym.outputs import write_result
     from intrinsym.shapes.generate import figures_on_base, figures_on_base_mesh
 

@@ -154,7 +154,7 @@ def test_snap_rejects_mismatched_segments():
 
 @pytest.fixture(scope="module")
 def scene_result():
-    from intrinsym.detect import detect
+    from intrinsym.pipeline import detect
     from intrinsym.shapes.generate import figures_on_base_mesh
 
     mesh = figures_on_base_mesh(2, voxel=1.0)
@@ -202,8 +202,8 @@ def test_enhance_off_keeps_only_the_raw_labels(scene_result, tmp_path):
 
 
 def test_detector_defaults_are_the_modules_own():
-    # DEFAULTS keeps literals (importing these modules with detect.py would cost every command ~0.3 s)
-    from intrinsym.detect import DEFAULTS
+    # DEFAULTS keeps literals (importing these modules with pipeline.py would cost every command ~0.3 s)
+    from intrinsym.pipeline import DEFAULTS
     from intrinsym.segmentation import minima2d, minima3d, snap
 
     assert (DEFAULTS["minima_radius"], DEFAULTS["minima_depth"], DEFAULTS["minima_min_area"]) == (

@@ -7,9 +7,9 @@ sub-package per stage:
 
 shapes -> sampling -> distances -> voting -> scales -> symmetries -> outputs
 
-The whole detector is :func:`intrinsym.detect.detect` (imported on demand, so
-``import intrinsym`` stays light); its quality is still being worked on (see
-the README's status).
+The whole detector is :func:`intrinsym.detect` (``pipeline.py``, imported on
+demand, so ``import intrinsym`` stays light); its quality is still being
+worked on (see the README's status).
 """
 
 from __future__ import annotations
@@ -29,6 +29,7 @@ _LAZY = {
     "Mesh": "shapes", "MeshTopology": "shapes", "Region2D": "shapes", "load_mesh": "shapes",
     "load_region2d": "shapes", "load_shape": "shapes",
     "transfer": "outputs", "read_result": "outputs", "write_result": "outputs",
+    "detect": "pipeline", "resolve_parameters": "pipeline", "DetectionResult": "results",
 }
 
 
@@ -44,6 +45,7 @@ def __dir__():
     return sorted(set(globals()) | set(_LAZY))
 
 __all__ = [
+    "DetectionResult",
     "DistanceMatrix",
     "InputError",
     "IntrinsymError",
@@ -52,12 +54,14 @@ __all__ = [
     "Region2D",
     "Samples",
     "__version__",
+    "detect",
     "intrinsic_distances",
     "load_mesh",
     "load_region2d",
     "load_shape",
     "make_solver",
     "read_result",
+    "resolve_parameters",
     "sample_shape",
     "transfer",
     "write_result",

@@ -57,16 +57,16 @@ def _overwrite_option(p: argparse.ArgumentParser, what: str) -> None:
 
 def _detection_options(p: argparse.ArgumentParser) -> None:
     _overwrite_option(p, "the result in an output folder that already holds files")
-    from .detect import DEFAULTS as D
-    from .detect import KIND_DEFAULTS
+    from .pipeline import DEFAULTS as D
+    from .pipeline import KIND_DEFAULTS
 
     p.add_argument("--samples", "-n", type=_positive_int, default=None, metavar="N",
                    help="samples (default 500 for 2D, 3000 for 3D, as in the paper)")
     p.add_argument("--seed", type=_positive_int, default=0, help="random seed (default 0)")
-    g = p.add_argument_group("parameters (defaults: intrinsym.detect.DEFAULTS; --paper: the paper's values)")
+    g = p.add_argument_group("parameters (defaults: intrinsym.pipeline.DEFAULTS; --paper: the paper's values)")
     S = argparse.SUPPRESS  # a flag not given leaves the default (or the --paper value) in place
     g.add_argument("--paper", action="store_true",
-                   help="start from the paper's literal values (intrinsym.detect.PAPER) instead of the defaults")
+                   help="start from the paper's literal values (intrinsym.pipeline.PAPER) instead of the defaults")
     g.add_argument("--eps-d", type=_float, default=S, help=f"criterion (1) tolerance (default {D['eps_d']})")
     g.add_argument("--p-e", type=_float, default=S,
                    help=f"keep a voted set above p_e*N pairs (default: above {D['set_pairs_per_sample']}*n pairs)")
@@ -199,7 +199,7 @@ def _check_render_installed(args) -> None:
 
 
 def _run_detection(shape, args, folder: Path) -> int:
-    from .detect import PAPER, detect
+    from .pipeline import PAPER, detect
     from .outputs import write_result
 
     _check_seed(args.seed)

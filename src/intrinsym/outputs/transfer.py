@@ -79,7 +79,7 @@ def transfer(result, values, symmetry, *, shape=None, map_index: int = 0, fill=n
     Parameters
     ----------
     result : a :class:`~intrinsym.results.DetectionResult` (from
-        :func:`intrinsym.detect.detect` or :func:`intrinsym.outputs.read_result`).
+        :func:`intrinsym.detect` or :func:`intrinsym.outputs.read_result`).
     values : (n_samples, ...) per sample, or, with ``shape``, (V, ...) per
         vertex of the mesh or (pixels, ...) per pixel of the region's label
         raster (``result.npz``'s ``pixel_labels`` layout); finite numbers.

@@ -555,6 +555,8 @@ def detect(shape, *, n_samples: int | None = None, rng=None, distance_method: st
     n_samples : samples (default 500 in 2D, 3000 in 3D, as in Sec. 7).
     rng : Generator, seed or None; the only source of randomness.
     distance_method : 3D geodesic method (default ``fmm``).
+    workers : processes for the distances (default: the machine's cores).
+    cache : keep and reuse distance matrices on disk (keyed by the shape, the samples and the method).
     prepare : meshes: pre-processing options (repair, fuse, voxelize, ...;
         :data:`~intrinsym.shapes.prepare.PREPARE_DEFAULTS`), checked before sampling.
     parameters : any of :data:`DEFAULTS` (eps_d, p_e, p_t, min_width [h],

@@ -1,0 +1,39 @@
+"""The README's Python section runs as written, and the package's top level has what it promises."""
+
+import inspect
+import re
+from pathlib import Path
+
+import numpy as np
+
+import intrinsym
+
+README = Path(__file__).resolve().parents[1] / "README.md"
+
+
+def test_the_readmes_python_section_runs_as_written(tmp_path, monkeypatch):
+    blocks = re.findall(r"```python\n(.*?)```", README.read_text(), re.S)
+    assert len(blocks) >= 2
+    monkeypatch.chdir(tmp_path)
+    ns: dict = {}
+    for code in blocks:
+        exec(compile(code, str(README), "exec"), ns)
+    D = ns["dist"].matrix
+    np.testing.assert_allclose(D, D.T)
+    assert ns["dist"].diameter == D.max()
+    f, moved, values = ns["f"], ns["moved"], ns["values"]
+    # the values pulled back along the map: at a sample's vertex, the value at its image's vertex
+    vertex = np.asarray(ns["res"].samples.vertex)
+    ok = f.confidence >= 0.5
+    np.testing.assert_allclose(moved[vertex[f.source[ok]]], values[vertex[f.target[ok]]])
+
+
+def test_the_detector_and_its_result_are_at_the_top_level():
+    from intrinsym.pipeline import detect
+    from intrinsym.results import DetectionResult
+
+    assert intrinsym.detect is detect and intrinsym.DetectionResult is DetectionResult
+    doc = inspect.getdoc(intrinsym.detect)
+    for name, p in inspect.signature(detect).parameters.items():
+        if p.kind is p.KEYWORD_ONLY or p.kind is p.POSITIONAL_OR_KEYWORD:
+            assert re.search(rf"^{name} :", doc, re.M), name
