@@ -206,3 +206,15 @@ def test_one_objects_mirror_is_carried_by_the_scenes_map_to_the_object_it_maps_t
     # the middle object is mapped onto itself, not apart: nothing is carried there; and not when asked not to
     assert not any(np.isin(s.samples, OBJECTS[1]).any() for s in out[1].symmetries)
     assert len(_compact(raw, near=0.5, transport=False)[1].symmetries) == 1
+
+
+def test_a_symmetry_is_carried_by_its_parents_maps_only():
+    # object 0's mirror lies in a symmetry of objects 0 and 1 (x -> 59 - x), which lies in the scene's:
+    # only its parent's map carries it, onto object 1, where the parent itself already is (IoU 1/2), so
+    # nothing is added; the scene's map would have carried it to object 2
+    pair = _map(np.r_[OBJECTS[0], OBJECTS[1]], 59 - np.r_[OBJECTS[0], OBJECTS[1]])
+    raw = (_scale(60.0, _sym(np.arange(N), WHOLE)), _scale(30.0, _sym(np.r_[OBJECTS[0], OBJECTS[1]], pair)),
+           _scale(10.0, _sym(OBJECTS[0], _own(0))))
+    out = _compact(raw, near=0.5)
+    assert [len(sc.symmetries) for sc in out] == [1, 1, 1]
+    assert out[2].symmetries[0].parent == (1, 0)

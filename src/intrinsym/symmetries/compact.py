@@ -43,8 +43,8 @@ torso and legs). The self-maps (:mod:`.maps`) say what each symmetry is, so:
    (the paper's scale, a median pair width) hold one level of the hierarchy
    (TOSCA cat scene: each cat's own mirror at three scales of widths 34-43,
    one per cat) and are merged, largest first, repeats merged again.
-5. **Carried symmetries.** A symmetry f of a part A, and a map g of a
-   larger symmetry holding A that maps A onto a part B apart from it, give
+5. **Carried symmetries.** A symmetry f of a part A, and a map g of the
+   smallest larger symmetry holding A that maps A onto a part B apart from it, give
    g f g^-1, a symmetry of B: one copy's own mirror carried by the scene's
    map to another copy is that copy's own mirror, where the voting or the
    SCM missed it. Kept at f's level when it is a consistent map and B holds
@@ -374,8 +374,8 @@ def compact_scales(D: np.ndarray, scales, *, h: float, max_distortion: float, ma
     near : a domain is its maps' extents within this many sample spacings of its cluster (None: all of them).
     min_part : parts of a domain that its maps keep apart, of at least this many samples, are split into
         symmetries of their own (None: never split).
-    transport : carry each symmetry by the maps of the larger ones that hold it onto the parts they map
-        it to (step 5).
+    transport : carry each symmetry by the maps of the smallest larger one that holds it onto the parts
+        they map it to (step 5).
 
     Returns
     -------
@@ -430,8 +430,10 @@ def _transport(D, levels, h, repeat_iou, max_distortion, max_involution, L):
     for k in range(1, len(levels)):
         for e in list(levels[k][1]):
             f = e.images[0]
+            # by its parent's maps only (the smallest larger symmetry holding it): the hierarchy's own
+            # copies; every holder's maps carried a limb's thin mirror to every limb
             holders = [p for lev in levels[:k] for p in lev[1] if _inside(e.domain, p.domain) >= INSIDE]
-            for g in [g for p in holders for g in p.images]:
+            for g in min(holders, key=lambda p: len(p.domain)).images if holders else []:
                 if (g[e.domain] >= 0).mean() < INSIDE:
                     continue
                 B = np.unique(g[e.domain[g[e.domain] >= 0]])
