@@ -44,8 +44,18 @@ def _check_compact(res):
     from intrinsym.symmetries.compact import consistent, extent
 
     assert res.scales and len(res.scales) <= len(res.raw_scales)
-    stood_for = [r for sc in res.scales for s in sc.symmetries for r in s.raw]
-    assert len(stood_for) == len(set(stood_for))  # each raw symmetry in one compact symmetry at most
+    # a raw symmetry stands behind several compact ones only as their common source: the parts of one
+    # map of several copies, or one carried to other copies; then at one scale, on domains apart
+    behind = {}
+    for k, sc in enumerate(res.scales):
+        for s in sc.symmetries:
+            for r in s.raw:
+                behind.setdefault(r, []).append((k, s.samples))
+    for r, used in behind.items():
+        assert len({k for k, _ in used}) == 1, r
+        for i, (_, a) in enumerate(used):
+            for _, b in used[i + 1:]:
+                assert len(np.intersect1d(a, b)) < 0.5 * len(np.union1d(a, b)), r
     sizes = {}
     for k, sc in enumerate(res.scales):
         assert np.array_equal(sc.points, np.unique(np.concatenate([s.samples for s in sc.symmetries])))
