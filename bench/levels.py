@@ -426,46 +426,55 @@ def _share(rows, key):
 #: directions, of the same runs: seed 1, 3,000 samples, enhanced labels): (date, the automatic captions'
 #: digest then, captions). A figure whose result has changed since shows only its automatic captions.
 LOOKED = {
-    "levels_family.png": ("2026-12-21", 2, [
+    "levels_family.png": ("2026-12-21", "2a25d14148", [
         "0: the scene's mirror: the three hearts, their stems and the bar (498 of 500 samples)",
-        "1: each heart's own mirror, one colour a heart; the left one's domain takes the bar under it",
+        "1: each heart's own mirror, one colour a heart: the left one (139 samples, 17 of them on the bar), "
+        "the middle one (139), the right one in part (90, IoU 0.65); and two pieces of 68 and 57 samples, a "
+        "heart's side with the bar under it (maps of width about 125)",
     ]),
-    "levels_michael0.png": ("2026-12-21", 9, [
-        "0: a patchwork of limb maps: head, each arm, torso halves, lower legs, ten colours",
-        "1: the body in four pieces, torso and head, one arm with one leg, the other leg, a hand: arm-to-arm "
-        "and leg-to-leg maps (its best map agrees with 0.0's on 0.8 of the rows, domains at IoU 0.68)",
-        "2: torso and legs, the arms, patches: limb maps again",
-        "3: both arms and both thighs, one symmetry: the arms' and the legs' map",
-        "4: the body without lower legs and hands: the body's mirror (width 61, involution error 0.9%)",
+    "levels_ballet.png": ("2026-12-21", "8219e6aaa0", [
+        "0: the outer dancers and the base (379 samples): the scene's mirror swapping them; the middle "
+        "dancer is left out",
+        "1: the base and the three dancers' bodies, some arms missing (417): a dancer-to-dancer map",
+        "2: the middle dancer's torso, head and leg, no arms (84): its own mirror on the body",
+        "3: each dancer's own mirror, arms included: the middle one (115), the left (110), the right (88); "
+        "and two pieces of leg and base (45, 42)",
+    ]),
+    "levels_michael0.png": ("2026-12-21", "e3279d8080", [
+        "0: a patchwork of limb maps: head, each arm, torso halves, legs, eight colours",
+        "1: the arms (two colours), torso and head, the legs (two): arm-to-arm and leg-to-leg maps",
+        "2: torso with one leg, the other arm, a thigh patch: limb maps again",
+        "3: both arms and a thigh patch, one symmetry: the arms' map",
+        "4: the body without lower legs and hands: the body's mirror",
         "5: head with one arm, torso with one leg, the other leg: one-sided pieces",
-        "6: the whole body but a forearm and a hip strip: its map is the identity (median d(x, f(x)) = 0), "
-        "no symmetry; a bug the compaction does not yet catch",
-        "7: the body without hands and feet: a map of width 20 that agrees with no other",
-        "8: one arm, one leg: one-sided",
+        "6: one arm, a side of the torso and one leg (1,407 samples), a map of width 32 (the previous run's "
+        "identity map, width 0, is gone)",
+        "7: the body without hands and feet: a map of width about 20",
+        "8: each arm and each leg, four symmetries: limb-level maps",
     ]),
-    "levels_cat0.png": ("2026-12-21", 5, [
+    "levels_cat0.png": ("2026-12-21", "00f4906059", [
         "0: back, head and tail; chest and flanks; the four paws: limb maps (front to hind legs)",
-        "1: the whole cat but the face: a near whole-body map (width 64)",
+        "1: the whole cat but the face: a near whole-body map",
         "2: the whole cat with chest patches, two symmetries: the body's mirror found twice",
-        "3: the whole cat (2,998 of 3,000 samples): a whole-body map of width 26",
-        "4: the tail alone, with 3's map restricted to it",
+        "3: the whole cat (2,998 of 3,000 samples): a whole-body map of width 28",
+        "4: the tail, and two patches at the neck: small pieces",
     ]),
-    "levels_121.png": ("2026-12-21", 5, [
+    "levels_121.png": ("2026-12-21", "6c82199229", [
         "0: single arms and pairs of arms, five symmetries, the head bare: arm-to-arm maps",
-        "1: seventeen arm-to-arm maps (the eight arms' rotations and reflections), each arm a colour",
-        "2: twelve symmetries over arms and a patchy head",
+        "1: arm-to-arm maps (the eight arms' rotations and reflections), each arm a colour",
+        "2: a dozen symmetries over arms and a patchy head",
         "3: the whole octopus, arms and head: the global symmetry, and a bit of arm apart",
-        "4: the arms (one symmetry) and the head (another): the arms' ring and the head's own",
+        "4: the arms (one symmetry) and the head (another) inside the whole: the arms' ring and the head's own",
     ]),
-    "levels_centaur0.png": ("2026-12-21", 8, [
+    "levels_centaur0.png": ("2026-12-21", "d36c1311b1", [
         "0: a patchwork of limb maps: arms, head, front and hind legs, tail, each a colour, none whole",
-        "1: the same again, finer: 15 symmetries over torso, back, legs and tail",
-        "2: near the whole body in three pieces: chest and front legs, arms and head, hind quarters",
-        "3: the body's mirror (2,998 of 3,000 samples) with the hind legs and a back patch apart",
-        "4: the front legs (one colour), the hind quarters and tail, a belly strip: leg-to-leg maps",
+        "1: the same again, finer: pieces over torso, back, legs and tail",
+        "2: the body in three pieces: the human trunk with the front legs, the horse's body, the tail",
+        "3: the whole centaur (2,998 of 3,000 samples), with the hind legs and a front leg nested apart",
+        "4: the front legs and the hind quarters with the tail: leg-to-leg maps",
         "5: the trunk, human and horse, without arms, head and lower legs: the mirror on the trunk",
         "6: head, shoulders, chest and the horse's back: the mirror on the upper body",
-        "7: one arm with one side of the back, and the tail: one-sided, no mirror pair visible",
+        "7: one arm, a hind patch, the tail: one-sided",
     ]),
 }
 
