@@ -10,6 +10,7 @@ ROOT = Path(__file__).resolve().parents[1]
 BAD_INPUT_TESTS = ("test_bad_input_is_one_line_status_2_no_output", "test_bad_options", "test_bad_output_paths",
                    "test_bad_result_folders_and_sizes", "test_method_on_a_region_is_refused",
                    "test_bad_parameters_are_one_line_errors", "test_bad_api_parameters", "test_unknown_parameter",
+                   "test_unknown_shape_kind",
                    "test_a_crash_of_the_exact_geodesic_code_is_a_one_line_error", "test_bad_mesh_preprocessing",
                    "test_bad_prepare_options", "test_bad_transfer")
 

@@ -8,8 +8,8 @@ import pytest
 
 from intrinsym import InputError
 from intrinsym.cli import main
-from intrinsym.pipeline import detect
 from intrinsym.outputs import FORMAT
+from intrinsym.pipeline import detect, resolve_parameters
 from intrinsym.shapes.generate import figure_index, figures_on_base, figures_on_base_mesh
 
 
@@ -189,6 +189,12 @@ def test_simpler_signatures_are_the_pair_widths():
 def test_unknown_parameter(scene):
     with pytest.raises(InputError, match="unknown parameter"):
         detect(scene, n_samples=50, rng=0, epsilon=0.1)
+
+
+def test_unknown_shape_kind():
+    # a kind without defaults of its own (a point cloud, before it has them) is refused, not run as a mesh
+    with pytest.raises(InputError, match="unknown shape kind 'points'; expected one of 'region2d', 'mesh'"):
+        resolve_parameters("points")
 
 
 def test_generated_scenes_ground_truth():

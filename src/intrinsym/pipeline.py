@@ -206,12 +206,14 @@ def resolve_parameters(kind: str, **parameters) -> dict:
 
     :data:`DEFAULTS`, the kind's :data:`KIND_DEFAULTS` where a value is
     ``None``, then ``parameters`` (a ``None`` there also means the kind's
-    default). Unknown names are an :class:`InputError`.
+    default). Unknown names, and a kind with no defaults, are an :class:`InputError`.
     """
     unknown = sorted(set(parameters) - set(DEFAULTS))
     if unknown:
         raise InputError(f"unknown parameter(s) {', '.join(unknown)}; expected some of {', '.join(DEFAULTS)}")
-    per_kind = KIND_DEFAULTS.get(kind, KIND_DEFAULTS["mesh"])
+    if kind not in KIND_DEFAULTS:
+        raise InputError(f"unknown shape kind {kind!r}; expected one of {', '.join(map(repr, KIND_DEFAULTS))}")
+    per_kind = KIND_DEFAULTS[kind]
     p = {**DEFAULTS, **{k: v for k, v in parameters.items() if v is not None or k in ("p_e", "p_t", "beta_radius")}}
     for name, value in per_kind.items():
         if p[name] is None:
