@@ -350,8 +350,8 @@ def render(res: dict, ctx, figures) -> str:
                 f"mean single best map {np.mean([r['ours'][t0]['single'] for r in feats]):.2f} against "
                 + (f"{np.mean([r['baseline'][t0]['single'] for r in feats if r['baseline']]):.2f}"
                    if any(r["baseline"] for r in feats) else "-") + " for the baseline.",
-                "- Times: the maps runs shared the machine with other benchmark sections, so their stage times "
-                "are not the detector's; the speed section is where they are measured.",
+                "- Times: stage times here are as this section's runs went (the baseline in the same process, "
+                "the machine not always idle); the speed section is where the detector's are measured.",
                 f"- Stages after the distances (this run, 3,000 samples or one per vertex, maps included): "
                 f"{min(after):.1f}-{max(after):.1f} s; on the TOSCA and SCAPE meshes {min(big):.1f}-{max(big):.1f} s"
                 if after and big else "", ""]
