@@ -32,8 +32,9 @@ torso and legs). The self-maps (:mod:`.maps`) say what each symmetry is, so:
    three mirrors at once, the base between them held still. Parts of
    unlike widths are factors of one isometry (the scene's mirror: outer
    copies swapped, the middle one mirrored) and stay one symmetry. A map
-   that holds most samples still (median d(x, f(x)) at most a spacing) is
-   the identity and goes.
+   that holds 90% of its rows still (d(x, f(x)) at most a spacing) is the
+   identity and goes, and so does a symmetry whose best map holds half of
+   them still once the parts it holds still are split off.
 3. **Repeats merged.** A symmetry repeats an earlier one (of a larger scale)
    when their domains overlap at IoU >= ``repeat_iou`` (or it lies inside
    the earlier one and covers half of it) and half of its rows are the
@@ -285,25 +286,18 @@ def _moving_links(D, images, dom, r, c, h):
 
 def _restricted(D, m, sel, part, L):
     """A map's rows ``sel``, scored again (distortion, involution error, coverage of ``part``)."""
+    return _scored(D, m.source[sel], m.target[sel], m.confidence[sel], m.voted[sel], part, L)
+
+
+def _scored(D, src, tgt, confidence, voted, part, L):
+    """The map of these rows with its scores (distortion, involution error, coverage of ``part``)."""
     from .maps import SelfMap, involution_error, map_distortion
 
-    src, tgt = m.source[sel], m.target[sel]
     mean, p90 = map_distortion(D, src, tgt, L)
-    ok = m.confidence[sel] >= CONFIDENT
-    return SelfMap(source=src, target=tgt, confidence=m.confidence[sel], voted=m.voted[sel], distortion_mean=mean,
+    ok = confidence >= CONFIDENT
+    return SelfMap(source=src, target=tgt, confidence=confidence, voted=voted, distortion_mean=mean,
                    distortion_p90=p90, involution_error=involution_error(D, src, tgt, L),
                    coverage=float(np.isin(part, src[ok]).mean()), reach=len(src) / len(D))
-
-
-def _scored_rows(D, src, tgt, part, L):
-    """A carried map's rows (voted by none, confident) with its scores."""
-    return _restricted(D, _Rows(src, tgt), np.ones(len(src), bool), part, L)
-
-
-class _Rows:
-    def __init__(self, source, target):
-        self.source, self.target = source, target
-        self.confidence, self.voted = np.ones(len(source)), np.zeros(len(source), bool)
 
 
 def _repeat_of(D, entries, new, h, repeat_iou):
@@ -413,18 +407,19 @@ def compact_scales(D: np.ndarray, scales, *, h: float, max_distortion: float, ma
         else:
             levels.append([sc.scale, entries, [sc]])
     if transport:
-        _transport(D, levels, h, repeat_iou, max_distortion, max_involution, L)
+        _transport(D, levels, h, max_distortion, max_involution, L)
     return _scales_of(D, levels, h, scales)
 
 
-def _transport(D, levels, h, repeat_iou, max_distortion, max_involution, L):
-    """Each symmetry carried by the larger levels' maps onto the parts they map its domain to.
+def _transport(D, levels, h, max_distortion, max_involution, L):
+    """Each symmetry carried by its parent's maps onto the parts they map its domain to (step 5).
 
     If f is an isometry of a part A and g maps A isometrically onto B, then
     g f g^-1 is one of B: one copy's own mirror, carried by the scene's map
     from that copy to another, is the other's own mirror, where the voting or
-    the SCM missed it (a third centaur of a Ballet scene). Kept when it is a
-    near-isometry and B holds no symmetry of the level yet.
+    the SCM missed it (a third centaur of a Ballet scene). Kept at f's level
+    when it is a near-isometry that moves samples and B holds no symmetry of
+    any level yet (IoU below a half).
     """
     n = len(D)
     for k in range(1, len(levels)):
@@ -434,14 +429,14 @@ def _transport(D, levels, h, repeat_iou, max_distortion, max_involution, L):
             # copies; every holder's maps carried a limb's thin mirror to every limb
             holders = [p for lev in levels[:k] for p in lev[1] if _inside(e.domain, p.domain) >= INSIDE]
             for g in min(holders, key=lambda p: len(p.domain)).images if holders else []:
-                if (g[e.domain] >= 0).mean() < INSIDE:
+                ok = e.domain[g[e.domain] >= 0]
+                if len(ok) < INSIDE * len(e.domain):
                     continue
-                B = np.unique(g[e.domain[g[e.domain] >= 0]])
+                B = np.unique(g[ok])
                 if _inside(B, e.domain) >= 1.0 - INSIDE or any(_iou(B, o.domain) >= HALF for lev in levels
                                                          for o in lev[1]):
                     continue
                 back = np.full(n, -1, np.int64)
-                ok = e.domain[g[e.domain] >= 0]
                 back[g[ok][::-1]] = ok[::-1]  # the first source of each image
                 x = back[B]
                 fx = np.where(x >= 0, f[np.maximum(x, 0)], -1)
@@ -450,7 +445,7 @@ def _transport(D, levels, h, repeat_iou, max_distortion, max_involution, L):
                 if keep.sum() < 2:
                     continue
                 src, tgt = B[keep], z[keep]
-                m = _scored_rows(D, src, tgt, B, L)
+                m = _scored(D, src, tgt, np.ones(len(src)), np.zeros(len(src), bool), B, L)
                 if consistent(m, max_distortion, max_involution) and width(D, m) > STILL * h:
                     dom = np.union1d(src, tgt)
                     levels[k][1].append(_Entry(dom, [m], [m.image(n)], e.coverage, e.raw))
