@@ -337,20 +337,22 @@ def _local_scales(d: np.ndarray, K: int, groups=None) -> np.ndarray:
     return others
 
 
-@njit(cache=True, parallel=True)
-def _kth_outside_group(d, g, k):
-    """Row by row, the k-th smallest entry among columns of another group (inf if fewer)."""
+def _kth_outside_group(d, g, k, block=256):
+    """Row by row, the k-th smallest entry among columns of another group (inf if fewer).
+
+    numpy's partition over blocks of rows: a numba kernel calling ``np.partition`` took 12-20 s
+    to compile on a fresh install (issue 19) for no faster run.
+    """
     n = d.shape[0]
     out = np.full(n, np.inf)
-    for i in prange(n):
-        vals = np.empty(n)
-        c = 0
-        for j in range(n):
-            if g[j] != g[i]:
-                vals[c] = d[i, j]
-                c += 1
-        if c >= k:
-            out[i] = np.partition(vals[:c], k - 1)[k - 1]
+    for start in range(0, n, block):
+        stop = min(start + block, n)
+        vals = d[start:stop].copy()
+        same = g[start:stop, None] == g[None, :]
+        vals[same] = np.inf  # d is finite: the masked entries sort last
+        enough = (n - same.sum(axis=1)) >= k
+        if enough.any():
+            out[start:stop][enough] = np.partition(vals[enough], k - 1, axis=1)[:, k - 1]
     return out
 
 
@@ -705,18 +707,10 @@ def _fix_signs(v: np.ndarray) -> np.ndarray:
 # --------------------------------------------------------------------------
 
 
-@njit(cache=True)
 def _angle_index(k):
-    nang = k * (k - 1) // 2
-    ik = np.empty(nang, np.int64)
-    jk = np.empty(nang, np.int64)
-    t = 0
-    for i in range(k - 1):
-        for j in range(i + 1, k):
-            ik[t] = i
-            jk[t] = j
-            t += 1
-    return ik, jk
+    """The column pairs (i, j), i < j, of the k(k-1)/2 Givens angles, in evrot.cpp's order."""
+    ik, jk = np.triu_indices(k, 1)
+    return ik.astype(np.int64), jk.astype(np.int64)
 
 
 # A row whose largest squared entry is below this counts as a zero row (cost 1,
@@ -725,11 +719,18 @@ def _angle_index(k):
 _TINY_ROW = 1e-150
 
 
-@njit(cache=True)
 def _givens(theta, k, a, b):
     """``U_a U_{a+1} ... U_{b-1}`` (``build_Uab`` of evrot.cpp, half-open)."""
     ik, jk = _angle_index(k)
     u = np.eye(k)
+    _givens_into(theta, ik, jk, a, b, u)
+    return u
+
+
+@njit(cache=True)
+def _givens_into(theta, ik, jk, a, b, u):
+    """``u <- u U_a ... U_{b-1}`` in place."""
+    k = u.shape[0]
     for t in range(a, b):
         c = math.cos(theta[t])
         s = math.sin(theta[t])
@@ -740,7 +741,6 @@ def _givens(theta, k, a, b):
             uj = u[r, j]
             u[r, i] = c * ui - s * uj
             u[r, j] = s * ui + c * uj
-    return u
 
 
 @njit(cache=True)
@@ -794,8 +794,9 @@ def _coord_grad(pt, sd, zt, i, j, c, s, ai, aj, mx, mcol, sq, az):
     """
     k, n = zt.shape
     _row_factors(pt, i, j, -s, -c, c, -s, ai, aj, mx, sq)
-    mcol[:] = 0
-    az[:] = 0.0
+    for r in range(n):
+        mcol[r] = 0
+        az[r] = 0.0
     for col in range(k):
         si = sd[i, col]
         sj = sd[j, col]
@@ -842,7 +843,6 @@ def _trial_cost(pt, sd, zt, i, j, dc, ds, di, dj, mx, sq):
     return total
 
 
-@njit(cache=True, nogil=True)
 def _evrot(x, max_iter, step, stop_tol, adaptive):
     """Coordinate gradient descent over the Givens angles (``evrot.cpp``).
 
@@ -857,6 +857,10 @@ def _evrot(x, max_iter, step, stop_tol, adaptive):
     two sweeps. Per angle the cost is ``O(n k)``: ``Z`` is updated by rank
     two, and recomputed as ``X G(theta)`` at each sweep's start.
     Returns theta, Z = X G(theta), Q, sweeps.
+
+    The sweeps are numba kernels (:func:`_suffixes`, :func:`_sweep`) and the rest numpy: in one
+    kernel, its matrix product, slice copies and ``np.eye`` took ~6 s of a fresh install's
+    compiling (issue 19); the values are the same bit for bit.
     """
     n, k = x.shape
     nang = k * (k - 1) // 2
@@ -869,65 +873,17 @@ def _evrot(x, max_iter, step, stop_tol, adaptive):
     q_old1 = q
     q_old2 = q
     suffix = np.empty((nang, k, k))
-    eta = np.full(nang, step)
-    pt = np.empty((k, n))  # P and Z transposed (see _coord_grad)
-    zt = np.empty((k, n))
-    w1, w2, w3, w4, w5 = np.empty(n), np.empty(n), np.empty(n), np.empty(n), np.empty(n)
+    suffix[nang - 1] = np.eye(k)
+    eta = np.full(nang, float(step))
+    work = np.empty((5, n))
     mcol = np.empty(n, np.int64)
     while it < max_iter:
         it += 1
-        # suffix products S_d = U_{d+1} ... U_{nang-1} at the sweep's start
-        # angles: the angles after d have not moved yet when d is visited
-        suffix[nang - 1] = np.eye(k)
-        for d in range(nang - 2, -1, -1):
-            c = math.cos(theta[d + 1])
-            s = math.sin(theta[d + 1])
-            i = ik[d + 1]
-            j = jk[d + 1]
-            suffix[d] = suffix[d + 1]
-            for col in range(k):
-                si = suffix[d + 1, i, col]
-                sj = suffix[d + 1, j, col]
-                suffix[d, i, col] = c * si + s * sj
-                suffix[d, j, col] = -s * si + c * sj
-        # fresh Z and P each sweep (no drift from the rank-two updates)
-        zt[:, :] = (x @ _givens(theta, k, 0, nang)).T
-        pt[:, :] = x.T
-        for d in range(nang):
-            i = ik[d]
-            j = jk[d]
-            c = math.cos(theta[d])
-            s = math.sin(theta[d])
-            sd = suffix[d]
-            dq = _coord_grad(pt, sd, zt, i, j, c, s, w1, w2, w3, mcol, w4, w5) / (n * k)
-            t_new = theta[d] - eta[d] * dq
-            c_new = math.cos(t_new)
-            s_new = math.sin(t_new)
-            dc = c_new - c
-            ds = s_new - s
-            q_new = 1.0 - (_trial_cost(pt, sd, zt, i, j, dc, ds, w1, w2, w3, w4) / n - 1.0) / k
-            if q_new > q:
-                theta[d] = t_new
-                q = q_new
-                for col in range(k):  # Z += (rank two), with the trial's row factors in w1, w2
-                    si = sd[i, col]
-                    sj = sd[j, col]
-                    zc = zt[col]
-                    for r in range(n):
-                        zc[r] += w1[r] * si + w2[r] * sj
-                c = c_new
-                s = s_new
-                if adaptive:
-                    eta[d] = min(eta[d] * 2.0, step * 1e4)
-            elif adaptive:
-                eta[d] = max(eta[d] * 0.5, step * 1e-4)
-            pi_row = pt[i]  # P <- P U_d
-            pj_row = pt[j]
-            for r in range(n):
-                pi = pi_row[r]
-                pj = pj_row[r]
-                pi_row[r] = c * pi - s * pj
-                pj_row[r] = s * pi + c * pj
+        _suffixes(theta, ik, jk, suffix)
+        # fresh Z and P each sweep (no drift from the rank-two updates); transposed (see _coord_grad)
+        zt = np.ascontiguousarray((x @ _givens(theta, k, 0, nang)).T)
+        pt = np.ascontiguousarray(x.T)
+        q = _sweep(pt, zt, suffix, theta, eta, ik, jk, q, float(step), bool(adaptive), work, mcol)
         if it > 2 and q - q_old2 < stop_tol:
             break
         q_old2 = q_old1
@@ -935,6 +891,74 @@ def _evrot(x, max_iter, step, stop_tol, adaptive):
     z = x @ _givens(theta, k, 0, nang)
     q = 1.0 - (_cost(z) / n - 1.0) / k
     return theta, z, q, it
+
+
+@njit(cache=True, nogil=True)
+def _suffixes(theta, ik, jk, suffix):
+    """Suffix products ``S_d = U_{d+1} ... U_{nang-1}`` at the sweep's start angles (``S_{nang-1} = I``
+    is set by the caller): the angles after d have not moved yet when d is visited."""
+    nang, k, _ = suffix.shape
+    for d in range(nang - 2, -1, -1):
+        c = math.cos(theta[d + 1])
+        s = math.sin(theta[d + 1])
+        i = ik[d + 1]
+        j = jk[d + 1]
+        for r in range(k):
+            for col in range(k):
+                suffix[d, r, col] = suffix[d + 1, r, col]
+        for col in range(k):
+            si = suffix[d + 1, i, col]
+            sj = suffix[d + 1, j, col]
+            suffix[d, i, col] = c * si + s * sj
+            suffix[d, j, col] = -s * si + c * sj
+
+
+@njit(cache=True, nogil=True)
+def _sweep(pt, zt, suffix, theta, eta, ik, jk, q, step, adaptive, work, mcol):
+    """One sweep of :func:`_evrot` over every angle in order; updates theta, eta, P and Z; returns Q."""
+    k, n = zt.shape
+    nang = theta.shape[0]
+    w1 = work[0]
+    w2 = work[1]
+    w3 = work[2]
+    w4 = work[3]
+    w5 = work[4]
+    for d in range(nang):
+        i = ik[d]
+        j = jk[d]
+        c = math.cos(theta[d])
+        s = math.sin(theta[d])
+        sd = suffix[d]
+        dq = _coord_grad(pt, sd, zt, i, j, c, s, w1, w2, w3, mcol, w4, w5) / (n * k)
+        t_new = theta[d] - eta[d] * dq
+        c_new = math.cos(t_new)
+        s_new = math.sin(t_new)
+        dc = c_new - c
+        ds = s_new - s
+        q_new = 1.0 - (_trial_cost(pt, sd, zt, i, j, dc, ds, w1, w2, w3, w4) / n - 1.0) / k
+        if q_new > q:
+            theta[d] = t_new
+            q = q_new
+            for col in range(k):  # Z += (rank two), with the trial's row factors in w1, w2
+                si = sd[i, col]
+                sj = sd[j, col]
+                zc = zt[col]
+                for r in range(n):
+                    zc[r] += w1[r] * si + w2[r] * sj
+            c = c_new
+            s = s_new
+            if adaptive:
+                eta[d] = min(eta[d] * 2.0, step * 1e4)
+        elif adaptive:
+            eta[d] = max(eta[d] * 0.5, step * 1e-4)
+        pi_row = pt[i]  # P <- P U_d
+        pj_row = pt[j]
+        for r in range(n):
+            pi = pi_row[r]
+            pj = pj_row[r]
+            pi_row[r] = c * pi - s * pj
+            pj_row[r] = s * pi + c * pj
+    return q
 
 
 def _as_vectors(x, name: str = "X") -> np.ndarray:

@@ -151,30 +151,34 @@ def spread(D: np.ndarray, points: np.ndarray, k: int) -> np.ndarray:
     return points[np.array(chosen)]
 
 
-@njit(cache=True, inline="always")
-def _cost(xa, xb, ya, yb, eps, tol):
-    """How far {x, y} is from the anchor correspondences a -> b, and how many anchors it agrees with.
+# No fancy indexing, slice assignment or inlining in these kernels: with them they took ~10 s of a
+# fresh install's compiling (issue 19); the gathers below read the same values in the same order.
+@njit(cache=True)
+def _gather(row, idx):
+    """``row[idx]``."""
+    out = np.empty(len(idx))
+    for k in range(len(idx)):
+        out[k] = row[idx[k]]
+    return out
 
-    ``xa[k]`` = d(x, a_k), ``xb[k]`` = d(x, b_k), ``ya[k]`` = d(y, a_k), ``yb[k]`` = d(y, b_k). The
-    cost is the mean of |d(x, a) - d(y, b)| in units of its tolerance (the first equation of (1));
-    an anchor agrees when both equations of (1) hold for {x, y} and {a, b}.
-    """
-    c = 0.0
+
+@njit(cache=True)
+def _agreeing(xa, xb, ry, A, B, eps, tol):
+    """How many anchor correspondences a_k -> b_k agree with {x, y}: both equations of (1) hold for
+    {x, y} and {a_k, b_k}. ``xa[k]`` = d(x, a_k), ``xb[k]`` = d(x, b_k), ``ry`` = y's row of D."""
     ok = 0
     for k in range(len(xa)):
-        t = eps * max(xa[k], yb[k]) + tol
-        e = abs(xa[k] - yb[k])
-        c += e / t
-        ok += _passes(xa[k], yb[k], xb[k], ya[k], eps, tol)
-    return c / len(xa), ok
+        ok += _passes(xa[k], ry[B[k]], xb[k], ry[A[k]], eps, tol)
+    return ok
 
 
-@njit(cache=True, inline="always")
+@njit(cache=True)
 def _shell_best(D, y0, r, xa, xb, ys, A, B, eps, tol):
     """Among the candidates ``ys`` that pass the first equation of (1) with x's known pair
     (|d(x, s) - d(y, f(s))| within tolerance, ``r`` = d(x, s), ``y0`` = f(s)), the one of least
-    cost against the anchors, and its agreement count (-1, 0 when none passes). The cost's sum is
-    given up as soon as it passes the best one's: the same argmin, fewer reads."""
+    cost against the anchors (the mean of |d(x, a) - d(y, b)| in units of its tolerance), and its
+    agreement count (-1, 0 when none passes). The cost's sum is given up as soon as it passes the
+    best one's: the same argmin, fewer reads."""
     row = D[y0]
     b_sum = np.inf
     b_y = -1
@@ -194,8 +198,7 @@ def _shell_best(D, y0, r, xa, xb, ys, A, B, eps, tol):
             b_y = y
     if b_y < 0:
         return -1, 0
-    ry = D[b_y]
-    return b_y, _cost(xa, xb, ry[A], ry[B], eps, tol)[1]
+    return b_y, _agreeing(xa, xb, D[b_y], A, B, eps, tol)
 
 
 @njit(cache=True, parallel=True)
@@ -208,7 +211,7 @@ def _extend(D, xs, src, tgt, A, B, cand, eps, tol):
     """
     m = len(xs)
     best = np.empty(m, np.int64)
-    agree = np.zeros(m, np.int64)
+    agree = np.empty(m, np.int64)
     for q in prange(m):
         rx = D[xs[q]]
         s_best = 0
@@ -217,7 +220,7 @@ def _extend(D, xs, src, tgt, A, B, cand, eps, tol):
             if rx[src[k]] < r:
                 r = rx[src[k]]
                 s_best = k
-        y, ok = _shell_best(D, tgt[s_best], r, rx[A], rx[B], cand, A, B, eps, tol)
+        y, ok = _shell_best(D, tgt[s_best], r, _gather(rx, A), _gather(rx, B), cand, A, B, eps, tol)
         best[q] = tgt[s_best] if y < 0 else y
         agree[q] = ok
     return best, agree
@@ -229,20 +232,24 @@ def _grow(D, xs, nbr, image, A, B, eps, tol):
     neighbour s goes (among f(s) and its neighbours, by :func:`_shell_best`), and that image's
     agreement count with the anchors a_k -> b_k (-1, 0 where none is found)."""
     m = len(xs)
-    best = np.full(m, -1, np.int64)
-    agree = np.zeros(m, np.int64)
-    ys = np.empty(nbr.shape[1] + 1, np.int64)
+    best = np.empty(m, np.int64)
+    agree = np.empty(m, np.int64)
+    width = nbr.shape[1]
     for q in prange(m):
+        best[q] = -1
+        agree[q] = 0
         x = xs[q]
         rx = D[x]
-        for k in range(nbr.shape[1]):  # nearest first
+        for k in range(width):  # nearest first
             s = nbr[x, k]
             if image[s] >= 0:
                 y0 = image[s]
-                ys_q = ys.copy()
+                ys_q = np.empty(width + 1, np.int64)
                 ys_q[0] = y0
-                ys_q[1:] = nbr[y0]
-                best[q], agree[q] = _shell_best(D, y0, rx[s], rx[A], rx[B], ys_q, A, B, eps, tol)
+                for t in range(width):
+                    ys_q[t + 1] = nbr[y0, t]
+                best[q], agree[q] = _shell_best(D, y0, rx[s], _gather(rx, A), _gather(rx, B), ys_q, A, B,
+                                                eps, tol)
                 break
     return best, agree
 
@@ -251,8 +258,8 @@ def _grow(D, xs, nbr, image, A, B, eps, tol):
 def _agreement(D, xs, ys, A, B, eps, tol):
     out = np.empty(len(xs), np.int64)
     for q in prange(len(xs)):
-        rx, ry = D[xs[q]], D[ys[q]]
-        out[q] = _cost(rx[A], rx[B], ry[A], ry[B], eps, tol)[1]
+        rx = D[xs[q]]
+        out[q] = _agreeing(_gather(rx, A), _gather(rx, B), D[ys[q]], A, B, eps, tol)
     return out
 
 

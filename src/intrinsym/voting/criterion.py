@@ -65,8 +65,8 @@ def _scan_row(D, rx, rxp, order, vals, rxo, i, eps, tol, min_width, out, k, fill
         return 0
     ai = rxp[i]
     lo, hi = _window(a, eps, tol)
-    start = np.searchsorted(vals, lo, side="left")
-    stop = np.searchsorted(vals, hi, side="right")
+    start = _bisect(vals, lo, False)
+    stop = _bisect(vals, hi, True)
     c = 0
     for t in range(start, stop):
         j = order[t]
@@ -80,8 +80,40 @@ def _scan_row(D, rx, rxp, order, vals, rxo, i, eps, tol, min_width, out, k, fill
             out[k + c, 1] = j
             c += 1
     if fill and c > 1:
-        out[k:k + c, 1].sort()  # in order of j, as the scan over j gave them
+        _sort_column(out, k, k + c, 1)  # in order of j, as the scan over j gave them
     return c
+
+
+# Hand-written searchsorted and sort: numba's own took ~5 s of a fresh install's compiling (issue 19).
+@njit(cache=True)
+def _bisect(vals, x, right):
+    """``np.searchsorted(vals, x, side="right" if right else "left")`` for a sorted ``vals`` without NaN."""
+    lo = 0
+    hi = vals.shape[0]
+    while lo < hi:
+        mid = (lo + hi) >> 1
+        if vals[mid] < x or (right and vals[mid] == x):
+            lo = mid + 1
+        else:
+            hi = mid
+    return lo
+
+
+@njit(cache=True)
+def _sort_column(a, start, stop, col):
+    """Sort ``a[start:stop, col]`` in place (Shell sort, Ciura's gaps; the rows' values are distinct)."""
+    gaps = (39365, 17495, 7775, 3455, 1536, 701, 301, 132, 57, 23, 10, 4, 1)  # Ciura, then x 2.25
+    n = stop - start
+    for gap in gaps:
+        if gap >= n:
+            continue
+        for i in range(start + gap, stop):
+            v = a[i, col]
+            j = i
+            while j - start >= gap and a[j - gap, col] > v:
+                a[j, col] = a[j - gap, col]
+                j -= gap
+            a[j, col] = v
 
 
 @njit(cache=True, parallel=True)
@@ -105,11 +137,16 @@ def _fill_rows(D, x, xp, eps, tol, min_width, order, vals, rxo, offsets, out):
     kept = np.zeros(n, np.int64)
     for i in prange(n):
         kept[i] = _scan_row(D, rx, rxp, order, vals, rxo, i, eps, tol, min_width, out, offsets[i], True)
-    packed = np.empty((kept.sum(), 2), np.int64)
-    k = 0
+    total = 0
     for i in range(n):
-        packed[k:k + kept[i]] = out[offsets[i]:offsets[i] + kept[i]]
-        k += kept[i]
+        total += kept[i]
+    packed = np.empty((total, 2), np.int64)
+    k = 0
+    for i in range(n):  # element by element: a slice assignment compiles its shape checks' messages
+        for t in range(offsets[i], offsets[i] + kept[i]):
+            packed[k, 0] = out[t, 0]
+            packed[k, 1] = out[t, 1]
+            k += 1
     return packed
 
 
