@@ -6,8 +6,11 @@ total from its result.json (``timings_s.total``: distances to the compact result
 (wall minus stages: imports, numba loading or compiling, the labels on the whole shape with the
 segmentation enhancement, writing), with the enhancement's own seconds from the command's log.
 
-- *first run*: numba's cache in a fresh folder (``NUMBA_CACHE_DIR``), as after a fresh install:
-  every compiled kernel the run uses is compiled in it;
+- *first run*: numba's cache and the distance cache in fresh folders (``NUMBA_CACHE_DIR``,
+  ``INTRINSYM_CACHE_DIR``), as after a fresh install: the run finds no compiled kernel and compiles
+  those of its kind first, in parallel processes (:mod:`intrinsym.warmup`); the same with
+  ``INTRINSYM_WARMUP=0`` (each kernel compiled by the run when it first calls it, one after the
+  other, as before issue 19's warmup) in the same benchmark run, for the ratio;
 - *warm*: the same cache again, the distance cache off (``--no-cache``), three runs, the median.
 """
 
@@ -60,10 +63,17 @@ def run(ctx) -> dict:
     small = ctx.pick([], ["-n", "200"])
     rows = []
     if not ctx.quick:  # compiling everything takes minutes: not in the quick check of this code
+        progress("processes: demo, first run without the warmup")
+        serial = {**env, "NUMBA_CACHE_DIR": tempfile.mkdtemp(prefix="intrinsym-numba-"),
+                  "INTRINSYM_CACHE_DIR": tempfile.mkdtemp(prefix="intrinsym-cache-"), "INTRINSYM_WARMUP": "0"}
+        rows.append({"what": "intrinsym demo, first run, INTRINSYM_WARMUP=0 (compiling in the run)",
+                     "kind": "first demo serial", **_run(["demo", *small], serial)})
         env["NUMBA_CACHE_DIR"] = tempfile.mkdtemp(prefix="intrinsym-numba-")
+        env.pop("INTRINSYM_WARMUP", None)
+        first = {**env, "INTRINSYM_CACHE_DIR": tempfile.mkdtemp(prefix="intrinsym-cache-")}
         progress("processes: demo, first run")
-        rows.append({"what": "intrinsym demo, first run (fresh numba cache)", "kind": "first demo",
-                     **_run(["demo", *small], env)})
+        rows.append({"what": "intrinsym demo, first run (fresh caches: compiling first, in parallel)",
+                     "kind": "first demo", **_run(["demo", *small], first)})
     progress("processes: demo, warm")
     rows.append({"what": "intrinsym demo", "kind": "demo",
                  **_median([_run(["demo", "--no-cache", *small], env) for _ in range(ctx.pick(WARM_RUNS, 1))])})
@@ -92,9 +102,13 @@ def render(res: dict, ctx, figures) -> str:
                  body, "lrrrrrl"), ""]
     g = res["goals"]
     first = next((r for r in rows if r["kind"] == "first demo" and "wall" in r), None)
+    serial_row = next((r for r in rows if r["kind"] == "first demo serial" and "wall" in r), None)
     if first:
         out.append(f"- First run after install, `intrinsym demo`: {first['wall']:.1f} s (goal <= {g['first demo']:.0f} "
-                   f"s, issue 19): **{'met' if first['wall'] <= g['first demo'] else 'not met'}**.")
+                   f"s, issue 19): **{'met' if first['wall'] <= g['first demo'] else 'not met'}**"
+                   + (f"; compiling in the run instead (INTRINSYM_WARMUP=0), in this benchmark run: "
+                      f"{serial_row['wall']:.1f} s ({serial_row['wall'] / first['wall']:.2f}x)"
+                      if serial_row else "") + ".")
     warm = [r for r in rows if not r["kind"].startswith("first") and "rest" in r]
     if warm:
         out.append(f"- A warm command's own time (wall minus the stages): {min(r['rest'] for r in warm):.1f}-"

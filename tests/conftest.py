@@ -23,6 +23,9 @@ def data_path(relative: str) -> Path:
 def _private_cache(tmp_path_factory, monkeypatch):
     # tests never touch the user's distance cache
     monkeypatch.setenv("INTRINSYM_CACHE_DIR", str(tmp_path_factory.mktemp("cache")))
+    # no parallel compile before a test's first CLI run: its "first run" line would be a second line of
+    # stderr (tests/test_warmup.py runs it on its own numba cache)
+    monkeypatch.setenv("INTRINSYM_WARMUP", "0")
 
 
 def grid_mesh(nx: int, ny: int, width: float = 1.0, height: float = 1.0):

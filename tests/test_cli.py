@@ -529,3 +529,16 @@ def test_destructor_errors_after_a_signal_are_not_printed(monkeypatch):
     cli._SIGNALLED.append(2)
     hook("after")  # an echo of the interrupt (a half-built object's __del__): not printed
     assert seen == ["before"]
+
+
+@pytest.mark.parametrize("argv, pattern", [
+    (["--processes", "0"], "--processes must be at least 1, got 0"),
+    (["--kind", "points"], "invalid choice"),
+], ids=["zero processes", "unknown kind"])
+def test_bad_warmup_options(argv, pattern, capsys):
+    with pytest.raises(SystemExit) if "invalid choice" in pattern else _nullctx() as e:
+        code = main(["warmup", *argv])
+    err = capsys.readouterr().err
+    status = e.value.code if e is not None and hasattr(e, "value") else code
+    assert status == 2
+    assert pattern in err and len(err.strip().splitlines()) == 1, err

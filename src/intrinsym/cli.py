@@ -210,6 +210,7 @@ def _run_detection(shape, args, folder: Path) -> int:
     params.update({name: getattr(args, name) for name in _FLAG_PARAMETERS if hasattr(args, name)})
     if args.method != "auto" and shape.kind != "mesh":
         raise InputError(f"--method {args.method} applies to meshes; this is a 2D region")
+    _compile_first(shape.kind, args)
     result = detect(shape, n_samples=args.samples, rng=args.seed, distance_method=args.method,
                     workers=args.workers, cache=not args.no_cache, prepare=_prepare_options(args, shape),
                     **params)
@@ -217,6 +218,41 @@ def _run_detection(shape, args, folder: Path) -> int:
     args.written = folder / "result.json"
     if not args.quiet:
         print(summary(result, folder))
+    return 0
+
+
+def _compile_first(kind: str, args) -> None:
+    """On a first run (no compiled kernels in numba's cache) compile them on every core first, and say so.
+
+    ``INTRINSYM_WARMUP=0`` turns this off (the run then compiles what it uses, in one process).
+    """
+    from .warmup import compiled, warmup
+
+    if os.environ.get("INTRINSYM_WARMUP", "1") == "0" or compiled(kind):
+        return
+    cores = os.cpu_count() or 1
+    if not args.quiet:
+        print(f"intrinsym: first run: compiling the numba kernels once, in {min(cores, 2)} processes "
+              "(about a minute; `intrinsym warmup` does it ahead) ...", end="", file=sys.stderr, flush=True)
+    seconds = warmup(kinds=(kind,))["total"]
+    if not args.quiet:
+        print(f" {seconds:.0f} s", file=sys.stderr)
+    if not compiled(kind):
+        logger.warning("numba's cache did not keep the compiled kernels (is its folder writable? "
+                       "NUMBA_CACHE_DIR sets it): every run compiles them again")
+
+
+def _cmd_warmup(args) -> int:
+    from .warmup import KINDS, warmup
+
+    if args.processes is not None and args.processes < 1:
+        raise InputError(f"--processes must be at least 1, got {args.processes}")
+    kinds = KINDS if args.kind == "all" else (args.kind,)
+    if not args.quiet:
+        print("compiling the numba kernels of " + " and ".join(kinds) + " runs ...", file=sys.stderr, flush=True)
+    done = warmup(kinds=kinds, processes=args.processes)
+    if not args.quiet:
+        print("compiled: " + ", ".join(f"{k} {v:.0f} s" for k, v in done.items()))
     return 0
 
 
@@ -325,6 +361,17 @@ def build_parser() -> argparse.ArgumentParser:
     r.add_argument("--report", action="store_true", help="also write DIR/report.html")
     _up_option(r)
     _largest_blob_option(r)
+
+    w = sub.add_parser(
+        "warmup", parents=[common],
+        help="compile the numba kernels once, on every core (a first run does it too)",
+        description="Compile the numba kernels of 2D and 3D runs into numba's cache, in parallel "
+                    "processes, so that no later run waits for them (for install scripts and images).",
+    )
+    w.add_argument("--kind", choices=("all", "region2d", "mesh"), default="all",
+                   help="the kernels of which runs (default: all)")
+    w.add_argument("--processes", type=_positive_int, default=None, metavar="N",
+                   help="processes (default: the machine's cores)")
 
     i = sub.add_parser("info", parents=[common],
                        help="describe a shape file (size, topology, the pre-processing a mesh would get)")
@@ -536,7 +583,7 @@ def _main(argv, run: dict) -> int:
         parser.print_help(sys.stderr)
         return 2
     handler = {"demo": _cmd_demo, "detect": _cmd_detect, "distances": _cmd_distances,
-               "info": _cmd_info, "render": _cmd_render}[args.command]
+               "info": _cmd_info, "render": _cmd_render, "warmup": _cmd_warmup}[args.command]
     return handler(args)
 
 
