@@ -23,8 +23,8 @@ def _py(x):
         return {str(k): _py(v) for k, v in x.items()}
     if isinstance(x, (list, tuple)):
         return [_py(v) for v in x]
-    if isinstance(x, np.ndarray):
-        return _py(x.tolist())
+    if isinstance(x, np.ndarray):  # tolist() gives Python scalars, except in object arrays
+        return _py(x.tolist()) if x.dtype == object else x.tolist()
     if isinstance(x, np.generic):
         return x.item()
     return x
