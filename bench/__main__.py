@@ -20,6 +20,7 @@ import argparse
 import importlib
 import json
 import os
+import subprocess
 import sys
 import tempfile
 import time
@@ -54,6 +55,18 @@ def _write_atomic(path: Path, text: str) -> None:
     os.replace(tmp, path)
 
 
+def _commit() -> str | None:
+    """The commit measured (with "+changes" when src/ or bench/ differ from it), or None outside git."""
+    try:
+        head = subprocess.run(["git", "rev-parse", "--short", "HEAD"], cwd=ROOT, capture_output=True, text=True,
+                              check=True).stdout.strip()
+        dirty = subprocess.run(["git", "status", "--porcelain", "--", "src", "bench/*.py"], cwd=ROOT,
+                               capture_output=True, text=True, check=True).stdout.strip()
+    except (OSError, subprocess.CalledProcessError):
+        return None
+    return head + ("+changes" if dirty else "")
+
+
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser(prog="python -m bench", description=__doc__.splitlines()[0])
     ap.add_argument("--data", default=os.environ.get("INTRINSYM_DATA", str(DEFAULT_DATA)),
@@ -82,6 +95,7 @@ def main(argv=None) -> int:
     # a cache of this run's own: nothing computed before it is reused
     cache = tempfile.TemporaryDirectory(prefix="intrinsym-bench-cache-")
     os.environ["INTRINSYM_CACHE_DIR"] = cache.name
+    commit = _commit()
     t_all = time.perf_counter()
     for name in todo:
         progress(f"section {name}")
@@ -89,6 +103,7 @@ def main(argv=None) -> int:
         mod = importlib.import_module(f"bench.{name}")
         res = mod.run(ctx)
         res["_meta"] = {"date": time.strftime("%Y-%m-%d %H:%M UTC", time.gmtime()), "machine": machine(),
+                        "commit": commit,
                         "command": command, "seconds": round(time.perf_counter() - t, 1),
                         "quick": args.quick, "data_present": ctx.data.exists()}
         _write_atomic(results_dir / f"{name}.json", json.dumps(res, indent=1, default=_jsonable))
@@ -131,7 +146,8 @@ def _page(ctx: Context, results_dir: Path, out: Path, seconds: float, measured) 
             continue
         res = json.loads(path.read_text())
         meta = res.pop("_meta", {})
-        lines += [f"*Measured {meta.get('date', '?')} on {meta.get('machine', '?')}, by `{meta.get('command', '?')}` "
+        at = f" at commit {meta['commit']}" if meta.get("commit") else ""
+        lines += [f"*Measured {meta.get('date', '?')}{at} on {meta.get('machine', '?')}, by `{meta.get('command', '?')}` "
                   f"({meta.get('seconds', 0) / 60:.1f} min).*", ""]
         mod = importlib.import_module(f"bench.{name}")
         lines += [mod.render(res, ctx, Path(os.path.relpath(ctx.figures, out.parent))).rstrip(), ""]
