@@ -111,7 +111,7 @@ def test_cpqr_starts_in_a_second_thread_change_nothing(seed):
     assert dict(threaded.iterations) == dict(serial.iterations)
     # ... and both are cluster_rotate.m's chain where each k starts from the
     # better of k - 1's two descents (written out here one after the other)
-    from intrinsym.clustering.spectral import DEFAULT_MAX_ITER, DEFAULT_STEP, DEFAULT_STOP_TOL, _cpqr_rotation, _rotate
+    from intrinsym.clustering.rotation import DEFAULT_MAX_ITER, DEFAULT_STEP, DEFAULT_STOP_TOL, _cpqr_rotation, _rotate
 
     v = np.asarray(serial.eigenvectors)
     prev = None
@@ -577,7 +577,7 @@ def test_unchecked_affinity_gives_the_same_clustering_and_checked_one_still_refu
 
 def test_sparse_products_match_dense_eigenvectors():
     # far-apart blobs: most locally scaled affinities underflow, the CSR path is taken
-    from intrinsym.clustering.spectral import _sparse_if_worth_it
+    from intrinsym.clustering.eigen import _sparse_if_worth_it
 
     rng = np.random.default_rng(6)
     pts = np.r_[[rng.normal(c, 0.2, (60, 2)) for c in ((0, 0), (5, 0), (0, 5), (5, 5))]].reshape(-1, 2)
@@ -590,7 +590,8 @@ def test_sparse_products_match_dense_eigenvectors():
 
 
 def test_tiled_symmetry_check_and_symmetrisation_match_the_plain_loops():
-    from intrinsym.clustering.spectral import _scan_square, _symmetrize_inplace
+    from intrinsym.clustering._checks import _scan_square
+    from intrinsym.clustering.eigen import _symmetrize_inplace
 
     rng = np.random.default_rng(0)
     n = 150  # more than two tiles of 64

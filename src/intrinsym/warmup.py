@@ -71,7 +71,7 @@ def _branches() -> None:
     """Kernels on paths that depend on the data more than a small run shows."""
     import numpy as np
 
-    from .clustering.spectral import _sparse_if_worth_it
+    from .clustering.eigen import _sparse_if_worth_it
 
     _sparse_if_worth_it(np.eye(4))  # a sparse Laplacian (most affinities underflow on large runs)
 
@@ -127,9 +127,9 @@ def warmup(kinds=KINDS, processes: int | None = None) -> dict:
 #: kernels whose cached code stands for a kind's whole warmup (one per module the kind's run compiles)
 _PROBES = {
     "region2d": ("distances.inner2d:_rows_kernel", "voting.criterion:_count_rows", "scales.emd:_emd_full",
-                 "clustering.spectral:_sweep", "symmetries.maps:_grow", "symmetries.scm:_translation_bounds"),
+                 "clustering.rotation:_sweep", "symmetries.maps:_grow", "symmetries.scm:_translation_bounds"),
     "mesh": ("distances.fmm:fmm_distance_rows", "voting.criterion:_count_rows", "scales.emd:_emd_nearest",
-             "clustering.spectral:_sweep", "symmetries.maps:_grow", "segmentation.minima3d:_flood"),
+             "clustering.rotation:_sweep", "symmetries.maps:_grow", "segmentation.minima3d:_flood"),
 }
 
 

@@ -4,7 +4,8 @@ One stage shared by two steps of Xu et al. 2012: the clustering of the
 symmetry scales (paper Sec. 5) and the extraction of the symmetries from the
 voting results (Sec. 6). Both need the number of clusters chosen
 automatically, which ZP's eigenvector-rotation cost provides; see
-:mod:`intrinsym.clustering.spectral` for the algorithm and its sources.
+:mod:`intrinsym.clustering.spectral` for the algorithm and its sources (its steps: ``affinity``,
+``eigen``, ``rotation``; ``spectral`` the driver).
 
 The core works on dense arrays only: an ``(n, n)`` affinity (or distances,
 turned into affinities by :func:`local_scaling_affinity` or
