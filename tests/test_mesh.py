@@ -16,7 +16,8 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 
 from intrinsym.errors import InputError
-from intrinsym.shapes.mesh import Mesh, MeshTopology, load_mesh
+from intrinsym.shapes.mesh import Mesh, MeshTopology
+from intrinsym.shapes.mesh_io import load_mesh
 
 # ----------------------------------------------------------------------------
 # small meshes with known answers

@@ -17,7 +17,8 @@ A point cloud will be a third kind with the same interface.
 from __future__ import annotations
 
 from .io import load_shape
-from .mesh import Mesh, MeshTopology, load_mesh
+from .mesh import Mesh, MeshTopology
+from .mesh_io import load_mesh
 from .region2d import Region2D, load_region2d
 
 __all__ = ["Mesh", "MeshTopology", "Region2D", "load_mesh", "load_region2d", "load_shape"]

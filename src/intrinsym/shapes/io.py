@@ -37,7 +37,7 @@ def load_shape(path: str | os.PathLike, *, largest_blob: bool = False):
     if p.stat().st_size == 0:
         raise InputError(f"{p}: file is empty")
     if ext in MESH_EXTENSIONS:
-        from .mesh import load_mesh
+        from .mesh_io import load_mesh
 
         mesh = load_mesh(p)
         return mesh.largest_part() if largest_blob else mesh
