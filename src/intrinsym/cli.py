@@ -18,6 +18,7 @@ from pathlib import Path
 from . import __version__
 from ._log import check_interrupt, defer_interrupt, logger, reset_interrupts, set_progress
 from .errors import InputError
+from .parameters import FLAG_PARAMETERS as _FLAG_PARAMETERS  # the flags of intrinsym.parameters' table
 
 
 class _Parser(argparse.ArgumentParser):
@@ -180,11 +181,7 @@ def _largest_blob_option(p: argparse.ArgumentParser) -> None:
                         "keep the largest")
 
 
-#: the detector parameters the command line sets (flags named after them)
-_FLAG_PARAMETERS = ("eps_d", "p_e", "p_t", "pairs_per_sample", "alpha_sampling", "voting_scheme", "min_width",
-                    "tol", "n_bins", "sigma_b", "profile", "sigma_b_local", "ssm_affinity", "ssm_max_pairs",
-                    "scale_min_share", "scm_sigma", "scm_coverage", "symmetry_split_quality", "symmetry_split_levels",
-                    "translation_bound", "enhance", "snap_reach")
+
 
 
 def _check_render_installed(args) -> None:

@@ -48,7 +48,8 @@ def _stages(kind: str) -> None:
 
     from .distances import DistanceMatrix
     from .outputs import write_result
-    from .pipeline import _detect_on_distances, _check_parameters, resolve_parameters
+    from .parameters import check_parameters, resolve_parameters
+    from .pipeline import _detect_on_distances
     from .sampling import sample_shape
 
     shape = _demo_shape(kind)
@@ -60,7 +61,7 @@ def _stages(kind: str) -> None:
     p = resolve_parameters(kind)
     if p["ssm_max_pairs"]:  # the cap's path (the SSM of a subset, the rest by nearest profile), as at 3,000 samples
         p["ssm_max_pairs"] = 100
-    _check_parameters(p)
+    check_parameters(p)
     result = _detect_on_distances(shape, WARM_SAMPLES, samples, dist, p, gen, {}, time.perf_counter())
     with tempfile.TemporaryDirectory(prefix="intrinsym-warmup-") as folder:
         write_result(result, folder, shape=shape)
