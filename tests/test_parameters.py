@@ -35,3 +35,4 @@ def test_command_line_flags_are_the_tables():
     assert set(dests) == set(FLAG_PARAMETERS)
     for name in FLAG_PARAMETERS:
         assert BY_NAME[name].flag in dests[name], (name, dests[name])
+

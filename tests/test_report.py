@@ -46,11 +46,12 @@ def _chromium(tmp_path, url, *extra):
 def _report(tmp_path, kind):
     from intrinsym.pipeline import detect
     from intrinsym.outputs import write_result
+    from intrinsym.render import pictures
     from intrinsym.shapes.generate import figures_on_base, figures_on_base_mesh
 
     shape = figures_on_base(3) if kind == "region" else figures_on_base_mesh(2, voxel=1.0)
     res = detect(shape, n_samples=300 if kind == "region" else 400, rng=0, cache=False)
-    write_result(res, tmp_path / kind, shape=shape, report=True)
+    write_result(res, tmp_path / kind, shape=shape, extra=pictures(figures=False, report=True))
     return tmp_path / kind / "report.html", res
 
 

@@ -211,7 +211,12 @@ def _run_detection(shape, args, folder: Path) -> int:
     result = detect(shape, n_samples=args.samples, rng=args.seed, distance_method=args.method,
                     workers=args.workers, cache=not args.no_cache, prepare=_prepare_options(args, shape),
                     **params)
-    write_result(result, folder, shape=shape, figures=args.figures, report=args.report, up=args.up)
+    extra = None
+    if args.figures or args.report:
+        from .render import pictures
+
+        extra = pictures(figures=args.figures, report=args.report, up=args.up)
+    write_result(result, folder, shape=shape, extra=extra)
     args.written = folder / "result.json"
     if not args.quiet:
         print(summary(result, folder))
@@ -464,7 +469,8 @@ def _cmd_demo(args) -> int:
 
 
 def _cmd_render(args) -> int:
-    from .outputs.result_json import check_shape_matches, read_result, render_saved, shape_of_result
+    from .outputs.result_json import check_shape_matches, read_result, shape_of_result
+    from .render import render_saved
     from .shapes import load_shape
 
     args.figures = True

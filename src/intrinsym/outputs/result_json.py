@@ -9,7 +9,6 @@ from __future__ import annotations
 import json
 import os
 import shutil
-import tempfile
 from pathlib import Path
 
 import numpy as np
@@ -163,22 +162,6 @@ def write_scale_meshes(mesh, result, labels, folder: Path) -> list[Path]:
     return paths
 
 
-def _write_pictures(shape, result, labels, folder: Path, *, figures: bool, report: bool, up: str) -> list[str]:
-    """``folder/figures/`` and ``folder/report.html`` as asked; the names written."""
-    names = []
-    if figures:
-        from ..render import render_figures
-
-        render_figures(shape, result, folder / "figures", labels=labels, up=up)
-        names.append("figures")
-    if report:
-        from ..render.report import write_report
-
-        write_report(shape, result, labels, folder / "report.html", figures_dir=folder / "figures" if figures else None)
-        names.append("report.html")
-    return names
-
-
 def _move_into(tmp: Path, folder: Path, names) -> None:
     """Move ``tmp/name`` to ``folder/name`` for each name in order, replacing what was there."""
     for name in names:
@@ -187,38 +170,17 @@ def _move_into(tmp: Path, folder: Path, names) -> None:
         os.replace(tmp / name, folder / name)
 
 
-def render_saved(folder, shape, result, *, report: bool = False, up: str = "z") -> list[Path]:
-    """Draw a result saved in ``folder``: ``folder/figures/`` (and ``folder/report.html``).
-
-    Written into a temporary folder inside ``folder`` first, then moved:
-    no half-written figures. Returns the paths written.
-    """
-    from .labels import shape_labels
-
-    folder = Path(folder)
-    labels = shape_labels(shape, result)
-    tmp = Path(tempfile.mkdtemp(prefix=f".{folder.name}.render.", dir=folder))
-    try:
-        names = _write_pictures(shape, result, labels, tmp, figures=True, report=report, up=up)
-        _move_into(tmp, folder, names)
-    finally:
-        shutil.rmtree(tmp, ignore_errors=True)
-    return [folder / n for n in names]
-
-
-def write_result(result, folder: str | os.PathLike, shape=None, *, figures: bool = False,
-                 report: bool = False, up: str = "z") -> Path:
+def write_result(result, folder: str | os.PathLike, shape=None, *, extra=None) -> Path:
     """Write ``folder/result.json`` and ``folder/result.npz`` atomically.
 
     With ``shape`` (the Mesh or Region2D the result came from), result.npz
     also holds the symmetries on every vertex or pixel
     (:func:`~intrinsym.outputs.labels.shape_labels`), and for a mesh
     ``folder/meshes/scale_KK.ply`` holds each scale coloured by symmetry.
-    With ``figures`` (and ``shape``), ``folder/figures/`` holds the PNG
-    figures of :func:`intrinsym.render.render_figures` (needs the
-    ``render`` extra); with ``report``, ``folder/report.html``
-    (:func:`intrinsym.render.report.write_report`, the figures embedded
-    when rendered).
+    ``extra`` (with ``shape``) writes more into the result's temporary folder:
+    ``extra(shape, result, labels, folder)`` returns the names it wrote, which
+    move into place with the rest; :func:`intrinsym.render.pictures` makes one
+    for the figures and the report (outputs know nothing of pictures).
     Everything is written into a temporary folder beside ``folder`` and
     moved into place, so ``folder`` holds either a complete result or none:
     a new (or empty) ``folder`` is the temporary one renamed, in one step;
@@ -243,7 +205,8 @@ def write_result(result, folder: str | os.PathLike, shape=None, *, figures: bool
             if shape.kind == "mesh":
                 write_scale_meshes(shape, result, labels, tmp / "meshes")
                 names.append("meshes")
-            names += _write_pictures(shape, result, labels, tmp, figures=figures, report=report, up=up)
+            if extra is not None:
+                names += list(extra(shape, result, labels, tmp))
         (tmp / "result.json").write_text(json.dumps(result_to_json(result), indent=1))
         np.savez_compressed(tmp / "result.npz", **arrays)
         if folder.is_dir() and not any(folder.iterdir()):

@@ -4,5 +4,6 @@ Not imported by ``import intrinsym``; install with ``pip install intrinsym[rende
 """
 
 from .figures import render_figures
+from .saved import pictures, render_saved
 
-__all__ = ["render_figures"]
+__all__ = ["pictures", "render_figures", "render_saved"]
