@@ -181,9 +181,6 @@ def _largest_blob_option(p: argparse.ArgumentParser) -> None:
                         "keep the largest")
 
 
-
-
-
 def _check_render_installed(args) -> None:
     """Refuse --figures/--report up front (before the run) when the optional packages are missing."""
     import importlib.util
@@ -228,13 +225,12 @@ def _compile_first(kind: str, args) -> None:
 
     ``INTRINSYM_WARMUP=0`` turns this off (the run then compiles what it uses, in one process).
     """
-    from .warmup import compiled, warmup
+    from .warmup import compiled, process_count, warmup
 
     if os.environ.get("INTRINSYM_WARMUP", "1") == "0" or compiled(kind):
         return
-    cores = os.cpu_count() or 1
     if not args.quiet:
-        print(f"intrinsym: first run: compiling the numba kernels once, in {min(cores, 2)} processes "
+        print(f"intrinsym: first run: compiling the numba kernels once, in {process_count((kind,))} processes "
               "(about a minute; `intrinsym warmup` does it ahead) ...", end="", file=sys.stderr, flush=True)
     seconds = warmup(kinds=(kind,))["total"]
     if not args.quiet:

@@ -53,7 +53,6 @@ PARAMETERS = (
               "(None: anywhere, as the paper)"),
     Parameter("as_map", True, "voting", "reduce each voted set to its consistent one-to-one core (not in the paper)"),
     Parameter("map_agreement", 0.9, "voting", "share of the others each pair of that core agrees with"),
-    Parameter("max_rounds", 20000, "voting", "voting rounds at most"),
     # scales (Sec. 5)
     Parameter("n_bins", 10, "scales", "IDP bins l (paper 10)", "--bins"),
     Parameter("profile", "idp", "scales", "the pair signature the SSM compares: 'idp' (paper), 'mean-width', "
@@ -66,9 +65,6 @@ PARAMETERS = (
               "0: all (paper; per kind)", "--ssm-max-pairs"),
     Parameter("sigma_b_local", None, "scales", "a second IDP width whose scales are returned too; 0: off (per "
               "kind)", "--sigma-b-local"),
-    Parameter("k_max_scales", 10, "scales", "scale clusters at most"),
-    Parameter("scale_min_share", None, "scales", "set scale clusters under this share of the pairs aside and "
-              "cluster the rest again; 0: off (per kind)", "--scale-min-share"),
     # symmetries (Sec. 6)
     Parameter("scm_sigma", 0.1, "symmetries", "SCM kernel width (paper 0.01)", "--scm-sigma"),
     Parameter("scm_coverage", 0.3, "symmetries", "a representative enters a scale's SCM when more than this "
@@ -79,6 +75,10 @@ PARAMETERS = (
               "--no-translation-bound"),
     Parameter("void_fraction", 0.1, "symmetries", "a domain covering less than this share of the cluster's "
               "points is void (paper 0.1)"),
+    # the table's order is result.json's: these two scale parameters, and max_rounds, as they always stood
+    Parameter("k_max_scales", 10, "scales", "scale clusters at most"),
+    Parameter("scale_min_share", None, "scales", "set scale clusters under this share of the pairs aside and "
+              "cluster the rest again; 0: off (per kind)", "--scale-min-share"),
     Parameter("symmetry_split_quality", 0.99, "symmetries", "rotation quality a scale's best split needs to "
               "become several symmetries (0: always, as ZP)", "--split-quality"),
     Parameter("symmetry_split_levels", 3, "symmetries", "levels of that split (1: one, as ZP)", "--split-levels"),
@@ -111,22 +111,13 @@ PARAMETERS = (
     Parameter("contour_min_area", 0.01, "segmentation", "regions: segments of at least this share of the area"),
     Parameter("snap_reach", 3.0, "segmentation", "a symmetry's boundary moves onto a segment's edge within this "
               "many h", "--snap-reach"),
+    Parameter("max_rounds", 20000, "voting", "voting rounds at most"),
 )
-
-#: The order the parameters had before the table (result.json lists them in it).
-_ORDER = ("eps_d", "tol", "p_e", "set_pairs_per_sample", "p_t", "pairs_per_sample", "min_width", "voting_scheme",
-          "alpha_sampling", "fresh_alpha", "beta_radius", "as_map", "map_agreement", "n_bins", "profile", "sigma_b",
-          "ssm_affinity", "ssm_neighbours", "ssm_max_pairs", "sigma_b_local", "scm_sigma", "scm_coverage", "scm_knn",
-          "scm_smax_samples", "translation_bound", "void_fraction", "k_max_scales", "scale_min_share",
-          "symmetry_split_quality", "symmetry_split_levels", "k_max_symmetries", "self_maps", "map_anchors",
-          "max_maps", "map_min_coverage", "map_reach", "compact", "map_max_distortion", "map_max_involution",
-          "repeat_iou", "level_ratio", "domain_near", "enhance", "minima_radius", "minima_depth", "minima_min_area",
-          "contour_depth", "contour_min_area", "snap_reach", "max_rounds")
 
 BY_NAME = {p.name: p for p in PARAMETERS}
 
 #: Every parameter's default (``None``: the shape's kind decides, :data:`KIND_DEFAULTS`).
-DEFAULTS = {name: BY_NAME[name].default for name in _ORDER}
+DEFAULTS = {p.name: p.default for p in PARAMETERS}  # in the table's order (result.json lists them so)
 
 #: The values marked ``None`` in :data:`DEFAULTS`, by kind of shape (docs/decisions.md, "Per kind").
 KIND_DEFAULTS = {

@@ -5,14 +5,17 @@ other (numba compiles under one lock per process), which took 85-100 s of the fi
 ``intrinsym demo`` on the benchmark machine (issue 19). :func:`warmup` runs small jobs that
 reach every kernel of a 2D or a 3D run in separate processes instead, so that the compiling is
 spread over the cores; numba's on-disk cache (``cache=True`` on every kernel) keeps the result
-for later runs and processes. The jobs are split so that no two compile the same kernels:
+for later runs and processes. The jobs, one per process at a time:
 
-- ``stages-2d`` / ``stages-3d``: voting, scales, clustering, symmetries, the compaction and the
+- ``stages:region2d`` / ``stages:mesh``: voting, scales, clustering, symmetries, the compaction and the
   outputs, on the demo shape's (or the demo mesh's) samples with *Euclidean* distances (their
   mirror symmetries are the same; only the kernels' types matter here, and they are those of a
   real run: a read-only float64 matrix).
-- ``distances-2d`` / ``distances-3d``: the intrinsic distances (inner distances of the demo shape;
-  fast marching on the demo mesh).
+- ``distances:region2d`` / ``distances:mesh``: the intrinsic distances (inner distances of the demo
+  shape; fast marching on the demo mesh).
+
+The two stages jobs share most kernels, so the second runs last (:func:`jobs`) and finds most of
+them in the cache.
 
 Nothing of a warmup run is kept but numba's cache. ``tests/test_warmup.py`` checks that after it
 a 2D and a 3D detection compile nothing.
@@ -21,13 +24,11 @@ a 2D and a 3D detection compile nothing.
 from __future__ import annotations
 
 import logging
+import multiprocessing
 import os
 import tempfile
 import time
 from concurrent.futures import ProcessPoolExecutor
-import multiprocessing
-
-logger = logging.getLogger(__name__)
 
 #: samples of the warmup jobs: enough for every stage to find something to work on
 WARM_SAMPLES = 150
@@ -109,6 +110,11 @@ def jobs(kinds=KINDS) -> list[str]:
     return ([f"stages:{kinds[0]}"] + [f"distances:{k}" for k in kinds] + [f"stages:{k}" for k in kinds[1:]])
 
 
+def process_count(kinds=KINDS, processes: int | None = None) -> int:
+    """The processes :func:`warmup` starts: ``processes`` (default: the cores), at most one a job."""
+    return max(1, min(processes or os.cpu_count() or 1, len(jobs(tuple(kinds)))))
+
+
 def warmup(kinds=KINDS, processes: int | None = None) -> dict:
     """Compile the kernels a run on shapes of ``kinds`` uses, in ``processes`` processes (default: the cores).
 
@@ -116,7 +122,7 @@ def warmup(kinds=KINDS, processes: int | None = None) -> dict:
     would fail the real run too.
     """
     names = jobs(tuple(kinds))
-    n = max(1, min(processes or os.cpu_count() or 1, len(names)))
+    n = process_count(kinds, processes)
     t = time.perf_counter()
     # spawn: a fork of a process that has started numba's threads may hang
     with ProcessPoolExecutor(max_workers=n, mp_context=multiprocessing.get_context("spawn")) as pool:
