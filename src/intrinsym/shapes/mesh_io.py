@@ -37,6 +37,7 @@ from pathlib import Path
 import numpy as np
 
 from ..errors import InputError
+from ._text import is_number
 from .mesh import Mesh, _one_line
 
 logger = logging.getLogger("intrinsym")
@@ -429,16 +430,8 @@ def _read_stl_ascii(where: str, data: bytes) -> np.ndarray:
     try:
         return vals.astype(np.float64)
     except ValueError:
-        bad = next(x for x in vals.ravel() if not _is_float(x))
+        bad = next(x for x in vals.ravel() if not is_number(x))
         raise InputError(f"{where}: ASCII STL: cannot parse {str(bad)!r} as a number") from None
-
-
-def _is_float(s: str) -> bool:
-    try:
-        float(s)
-    except ValueError:
-        return False
-    return True
 
 
 def _read_stl(path: Path, data: bytes) -> tuple[np.ndarray, np.ndarray, str]:

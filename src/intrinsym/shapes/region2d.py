@@ -44,6 +44,7 @@ import numpy as np
 from .._log import logger
 from ..constants import ZERO_LENGTH_RTOL
 from ..errors import InputError
+from ._text import is_number
 
 __all__ = ["Region2D", "load_region2d", "save_region2d", "DEFAULT_SAMPLE_CAPACITY"]
 
@@ -774,7 +775,7 @@ def _read_csv(path: Path) -> tuple[np.ndarray, list[np.ndarray]]:
                 raise ValueError
             x, y = float(fields[0]), float(fields[1])
         except ValueError:
-            if not seen_content and not any(_is_number(f) for f in fields):
+            if not seen_content and not any(is_number(f) for f in fields):
                 seen_content = True  # the one optional header line
                 continue
             raise InputError(f"{src}: line {lineno}: expected 'x,y' with two numbers, got {s[:60]!r}") from None
@@ -786,14 +787,6 @@ def _read_csv(path: Path) -> tuple[np.ndarray, list[np.ndarray]]:
         raise InputError(f"{src}: no coordinates found; expected rows of 'x,y'")
     arrs = [np.array(r, dtype=np.float64) for r in rings]
     return arrs[0], arrs[1:]
-
-
-def _is_number(s: str) -> bool:
-    try:
-        float(s)
-    except ValueError:
-        return False
-    return True
 
 
 def load_region2d(path: str | os.PathLike, *, largest_blob: bool = False) -> Region2D:
