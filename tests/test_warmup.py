@@ -1,8 +1,8 @@
 """The warmup compiles, in parallel processes, every kernel a 2D and a 3D run use (issue 19).
 
-Each test runs in subprocesses on a numba cache of its own, empty at the start, so that what it
-sees is a fresh install's: the warmup (or the first run's automatic one) and then a run that a
-listener of numba's compile events watches.
+The slow tests run in subprocesses on a numba cache of their own, empty at the start, so that what
+they see is a fresh install's: the warmup (or a first run compiling with a helper ahead of it) and
+then a run that a listener of numba's compile events watches.
 """
 
 import json
@@ -12,7 +12,7 @@ import sys
 
 import pytest
 
-pytestmark = pytest.mark.slow
+from intrinsym.warmup import KINDS, _signature, kernels, shares
 
 # a detection whose compiles of intrinsym's kernels are counted (numba's event API)
 WATCH = r"""
@@ -53,6 +53,7 @@ def _watch(kind, env):
     return json.loads(out.stdout.strip().splitlines()[-1])
 
 
+@pytest.mark.slow
 def test_after_the_warmup_no_run_compiles(tmp_path):
     env = _env(tmp_path)
     # an empty cache is seen as one: without this the first run would not know to warm up
@@ -61,14 +62,15 @@ def test_after_the_warmup_no_run_compiles(tmp_path):
     done = subprocess.run([sys.executable, "-m", "intrinsym", "warmup", "--processes", "2"], env=env,
                           capture_output=True, text=True)
     assert done.returncode == 0, done.stderr
-    assert "stages:region2d" in done.stdout and "distances:mesh" in done.stdout
+    assert f"compiled {len(kernels())} kernels in 2 processes" in done.stdout, done.stdout
     for kind in ("region2d", "mesh"):
         seen = _watch(kind, env)
         assert seen["compiled_before"] is True, kind
         assert seen["compiles"] == [], (kind, seen["compiles"])
 
 
-def test_a_first_run_compiles_first_and_says_so_in_one_line(tmp_path):
+@pytest.mark.slow
+def test_a_first_run_compiles_ahead_and_says_so_in_one_line(tmp_path):
     env = _env(tmp_path)
     out = tmp_path / "demo"
     first = subprocess.run([sys.executable, "-m", "intrinsym", "demo", "--out", str(out), "--samples", "200"],
@@ -82,3 +84,32 @@ def test_a_first_run_compiles_first_and_says_so_in_one_line(tmp_path):
                             "--samples", "200"], env=env, capture_output=True, text=True)
     assert again.returncode == 0 and "compiling" not in again.stderr, again.stderr
     assert _watch("region2d", env)["compiles"] == []
+
+
+def test_the_kernel_list_names_kernels_and_types_that_exist():
+    import importlib
+
+    from numba.core.registry import CPUDispatcher
+
+    for kind in KINDS:
+        entries = kernels((kind,))
+        assert len(entries) >= 20, kind  # a run reaches dozens; an empty or cut list warms nothing
+        for name, args, seconds in entries:
+            module, function = name.split(":")
+            dispatcher = getattr(importlib.import_module(f"intrinsym.{module}"), function)
+            assert isinstance(dispatcher, CPUDispatcher), name
+            signature = _signature(args)
+            assert len(signature) == dispatcher.py_func.__code__.co_argcount, name
+            assert [repr(t) for t in signature] == args, name
+            assert seconds > 0
+
+
+def test_the_shares_hold_every_kernel_once_and_about_equal_seconds():
+    entries = kernels()
+    for n in (1, 2, 3, 5):
+        parts = shares(entries, n)
+        assert len(parts) == n
+        assert sorted(map(repr, (e for part in parts for e in part))) == sorted(map(repr, entries))
+        loads = [sum(e[2] for e in part) for part in parts]
+        # longest first to the least loaded: no share exceeds the mean by more than one kernel
+        assert max(loads) <= sum(loads) / n + max(e[2] for e in entries) + 1e-9, (n, loads)

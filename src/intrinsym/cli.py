@@ -180,23 +180,20 @@ def _write(shape, args, folder: Path, result, *, segmentation=None, say: bool = 
 
 
 def _compile_first(kind: str, args) -> None:
-    """On a first run (no compiled kernels in numba's cache) compile them on every core first, and say so.
+    """On a first run (no compiled kernels in numba's cache) compile them as the run goes and, on the
+    other cores, ahead of it (:func:`~.warmup.compile_ahead`), and say so.
 
-    ``INTRINSYM_WARMUP=0`` turns this off (the run then compiles what it uses, in one process).
+    ``INTRINSYM_WARMUP=0`` turns the helpers off (the run then compiles what it uses, in one process).
     """
-    from .warmup import compiled, process_count, warmup
+    from .warmup import compile_ahead, compiled
 
-    if os.environ.get("INTRINSYM_WARMUP", "1") == "0" or compiled(kind):
+    if compiled(kind):
         return
+    helpers = 0 if os.environ.get("INTRINSYM_WARMUP", "1") == "0" else compile_ahead(kind)
     if not args.quiet:
-        print(f"intrinsym: first run: compiling the numba kernels once, in {process_count((kind,))} processes "
-              "(about a minute; `intrinsym warmup` does it ahead) ...", end="", file=sys.stderr, flush=True)
-    seconds = warmup(kinds=(kind,))["total"]
-    if not args.quiet:
-        print(f" {seconds:.0f} s", file=sys.stderr)
-    if not compiled(kind):
-        logger.warning("numba's cache did not keep the compiled kernels (is its folder writable? "
-                       "NUMBA_CACHE_DIR sets it): every run compiles them again")
+        ahead = f", {helpers} more process{'es' if helpers > 1 else ''} compiling ahead of it" if helpers else ""
+        print(f"intrinsym: first run: compiling the numba kernels once, as the run goes{ahead} "
+              "(`intrinsym warmup` does it ahead)", file=sys.stderr, flush=True)
 
 
 def _cmd_warmup(args) -> int:
@@ -209,7 +206,8 @@ def _cmd_warmup(args) -> int:
         print("compiling the numba kernels of " + " and ".join(kinds) + " runs ...", file=sys.stderr, flush=True)
     done = warmup(kinds=kinds, processes=args.processes)
     if not args.quiet:
-        print("compiled: " + ", ".join(f"{k} {v:.0f} s" for k, v in done.items()))
+        print(f"compiled {done['kernels']} kernels in {len(done['processes'])} processes "
+              f"({', '.join(f'{s:.0f}' for s in done['processes'])} s): {done['total']:.0f} s")
     return 0
 
 
@@ -587,7 +585,15 @@ def _main(argv, run: dict) -> int:
     handler = {"demo": _cmd_demo, "detect": _cmd_detect, "distances": _cmd_distances,
                "info": _cmd_info, "render": _cmd_render, "segment": _cmd_segment,
                "warmup": _cmd_warmup}[args.command]
-    return handler(args)
+    from .warmup import finish_ahead
+
+    try:
+        code = handler(args)
+    except BaseException:
+        finish_ahead(cancel=True)
+        raise
+    finish_ahead()  # the kernels the run did not reach, for the next run
+    return code
 
 
 def _chained_interrupt(exc: BaseException):

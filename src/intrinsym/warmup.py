@@ -1,34 +1,37 @@
 """Compile the numba kernels once, ahead of a first run, on every core.
 
-A fresh install has no compiled kernels: the first run compiles the ~60 it uses, one after the
-other (numba compiles under one lock per process), which took 85-100 s of the first
-``intrinsym demo`` on the benchmark machine (issue 19). :func:`warmup` runs small jobs that
-reach every kernel of a 2D or a 3D run in separate processes instead, so that the compiling is
-spread over the cores; numba's on-disk cache (``cache=True`` on every kernel) keeps the result
-for later runs and processes. The jobs, one per process at a time:
+A fresh install has no compiled kernels: a first run would compile the ~40 it uses one after the
+other (numba compiles under one lock per process), 35-45 s of the first ``intrinsym demo`` on the
+benchmark machine (issue 19). :func:`warmup` compiles them in parallel instead, the calling
+process and ``processes - 1`` others each taking a share, and numba's on-disk cache
+(``cache=True`` on every kernel) keeps the result for later runs and processes.
 
-- ``stages:region2d`` / ``stages:mesh``: voting, scales, clustering, symmetries, the compaction and the
-  outputs, on the demo shape's (or the demo mesh's) samples with *Euclidean* distances (their
-  mirror symmetries are the same; only the kernels' types matter here, and they are those of a
-  real run: a read-only float64 matrix).
-- ``distances:region2d`` / ``distances:mesh``: the intrinsic distances (inner distances of the demo
-  shape; fast marching on the demo mesh).
+What to compile is a list, ``_kernels.json`` beside this module: each kernel a run of a kind calls
+from Python, with the argument types of that call and the seconds its compiling took (nested
+kernels are compiled with their callers). The shares are balanced by those seconds (longest
+first, each to the least loaded process). :func:`record` writes the list from runs that reach
+every kernel of a 2D or a 3D run, in a fresh cache (``python -m intrinsym.warmup --record``,
+after a kernel or its call changes):
 
-The two stages jobs share most kernels, so the second runs last (:func:`jobs`) and finds most of
-them in the cache.
+- the stages: voting, scales, clustering, symmetries, the compaction and the outputs, on the demo
+  shape's (or the demo mesh's) samples with *Euclidean* distances (only the kernels' types matter
+  here, and they are those of a real run: a read-only float64 matrix);
+- the intrinsic distances (inner distances of the demo shape; fast marching on the demo mesh).
 
-Nothing of a warmup run is kept but numba's cache. ``tests/test_warmup.py`` checks that after it
-a 2D and a 3D detection compile nothing.
+``tests/test_warmup.py`` checks that after the warmup a 2D and a 3D detection compile nothing, so
+a list that falls behind the code fails there.
 """
 
 from __future__ import annotations
 
+import json
 import logging
 import multiprocessing
 import os
 import tempfile
 import time
 from concurrent.futures import ProcessPoolExecutor
+from pathlib import Path
 
 #: samples of the warmup jobs: enough for every stage to find something to work on
 WARM_SAMPLES = 150
@@ -87,74 +90,198 @@ def _distances(kind: str) -> None:
     intrinsic_distances(shape, samples, cache=False, workers=1)
 
 
-def _job(name: str) -> tuple[str, float]:
-    """One warmup job in a worker process; returns its name and seconds."""
+#: the list :func:`warmup` compiles (:func:`record` writes it)
+KERNELS = Path(__file__).with_name("_kernels.json")
+
+
+def _record_kind(kind: str) -> list:
+    """The kernels a run on a shape of ``kind`` compiles, with their argument types and seconds
+    (in a process whose numba cache is empty)."""
+    from numba.core import event
+
     from ._log import set_progress
 
     set_progress(False)
     logging.getLogger("intrinsym").setLevel(logging.ERROR)
+    seen, stack = [], []
+
+    class Watch(event.Listener):
+        def on_start(self, ev):
+            stack.append(time.perf_counter())
+
+        def on_end(self, ev):
+            seconds = time.perf_counter() - stack.pop()
+            f = ev.data["dispatcher"].py_func
+            if not stack and f.__module__.startswith("intrinsym."):  # nested ones compile with their callers
+                seen.append([f"{f.__module__[len('intrinsym.'):]}:{f.__name__}",
+                             [repr(t) for t in ev.data["args"]], round(seconds, 2)])
+
+    event.register("numba:compile", Watch())
+    _distances(kind)  # in a run's order: the distances, then the stages
+    _stages(kind)
+    return seen
+
+
+def record(path=KERNELS) -> dict:
+    """Write the kernel list (:data:`KERNELS`) from one fresh-cache process per kind; returns it."""
+    listing = {}
+    for kind in KINDS:
+        with tempfile.TemporaryDirectory(prefix="intrinsym-record-") as cache:
+            os.environ["NUMBA_CACHE_DIR"] = cache  # read by the spawned process at its numba import
+            try:
+                with ProcessPoolExecutor(1, mp_context=multiprocessing.get_context("spawn")) as pool:
+                    listing[kind] = pool.submit(_record_kind, kind).result()
+            finally:
+                del os.environ["NUMBA_CACHE_DIR"]
+    rows = {kind: ",\n".join("  " + json.dumps(entry) for entry in entries) for kind, entries in listing.items()}
+    Path(path).write_text("{\n" + ",\n".join(f' "{kind}": [\n{text}\n ]' for kind, text in rows.items()) + "\n}\n")
+    return listing
+
+
+def kernels(kinds=KINDS) -> list:
+    """The (kernel, argument types, seconds) entries of runs on shapes of ``kinds``, each once, in
+    the order a run compiles them (the first kind's run first)."""
+    listing = json.loads(KERNELS.read_text())
+    merged = {}
+    for kind in kinds:
+        for name, args, seconds in listing[kind]:
+            key = (name, tuple(args))
+            merged[key] = max(seconds, merged.get(key, 0.0))
+    return [(name, list(args), seconds) for (name, args), seconds in merged.items()]
+
+
+def shares(entries: list, processes: int) -> list:
+    """``entries`` split into ``processes`` lists of about equal seconds (longest first, each to the
+    least loaded list)."""
+    bins = [[] for _ in range(max(1, processes))]
+    load = [0.0] * len(bins)
+    for entry in sorted(entries, key=lambda e: -e[2]):
+        k = load.index(min(load))
+        bins[k].append(entry)
+        load[k] += entry[2]
+    return bins
+
+
+def _signature(args: list) -> tuple:
+    from numba.core import types
+
+    names = dict(vars(types), bool=types.boolean)
+    return tuple(eval(text, {"__builtins__": {}}, names) for text in args)  # noqa: S307 - our own list
+
+
+def _compile(entries: list) -> float:
+    """Compile each entry's kernel for its argument types (into numba's cache); returns the seconds."""
+    import importlib
+
     t = time.perf_counter()
-    task, kind = name.split(":")
-    (_stages if task == "stages" else _distances)(kind)
-    return name, time.perf_counter() - t
-
-
-def jobs(kinds=KINDS) -> list[str]:
-    """The warmup jobs for shapes of ``kinds``, in the order the processes take them.
-
-    The stages of the first kind (the longest job) and the distances go first, the stages of a
-    second kind last: by then most of its kernels are the first kind's, in the cache.
-    """
-    kinds = tuple(kinds)
-    return ([f"stages:{kinds[0]}"] + [f"distances:{k}" for k in kinds] + [f"stages:{k}" for k in kinds[1:]])
+    for name, args, _ in entries:
+        module, function = name.split(":")
+        dispatcher = getattr(importlib.import_module(f"intrinsym.{module}"), function)
+        dispatcher.compile(_signature(args))
+    return time.perf_counter() - t
 
 
 def process_count(kinds=KINDS, processes: int | None = None) -> int:
-    """The processes :func:`warmup` starts: ``processes`` (default: the cores), at most one a job."""
-    return max(1, min(processes or os.cpu_count() or 1, len(jobs(tuple(kinds)))))
+    """The processes :func:`warmup` uses: ``processes`` (default: the cores), at most one a kernel."""
+    return max(1, min(processes or os.cpu_count() or 1, len(kernels(tuple(kinds)))))
 
 
 def warmup(kinds=KINDS, processes: int | None = None) -> dict:
-    """Compile the kernels a run on shapes of ``kinds`` uses, in ``processes`` processes (default: the cores).
+    """Compile the kernels a run on shapes of ``kinds`` uses, in ``processes`` processes (default:
+    the cores): this one and ``processes - 1`` others, each a share.
 
-    Returns each job's seconds. An error in a job is raised here: a kernel that does not compile
-    would fail the real run too.
+    Returns ``{"kernels": count, "processes": [seconds of each], "total": seconds}``. An error in a
+    share is raised here: a kernel that does not compile would fail the real run too.
     """
-    names = jobs(tuple(kinds))
+    entries = kernels(tuple(kinds))
     n = process_count(kinds, processes)
+    parts = shares(entries, n)
     t = time.perf_counter()
-    # spawn: a fork of a process that has started numba's threads may hang
-    with ProcessPoolExecutor(max_workers=n, mp_context=multiprocessing.get_context("spawn")) as pool:
-        done = dict(pool.map(_job, names))
-    done["total"] = time.perf_counter() - t
-    return done
+    if n == 1:
+        seconds = [_compile(parts[0])]
+    else:
+        # spawn: a fork of a process that has started numba's threads may hang
+        with ProcessPoolExecutor(max_workers=n - 1, mp_context=multiprocessing.get_context("spawn")) as pool:
+            others = [pool.submit(_compile, part) for part in parts[1:]]
+            seconds = [_compile(parts[0])] + [f.result() for f in others]
+    return {"kernels": len(entries), "processes": seconds, "total": time.perf_counter() - t}
 
 
-#: kernels whose cached code stands for a kind's whole warmup (one per module the kind's run compiles)
-_PROBES = {
-    "region2d": ("distances.inner2d:_rows_kernel", "voting.criterion:_count_rows", "scales.emd:_emd_full",
-                 "clustering.rotation:_sweep", "symmetries.maps:_grow", "symmetries.scm:_translation_bounds"),
-    "mesh": ("distances.fmm:fmm_distance_rows", "voting.criterion:_count_rows", "scales.emd:_emd_nearest",
-             "clustering.rotation:_sweep", "symmetries.maps:_grow", "segmentation.minima3d:_flood"),
-}
+#: the processes compiling ahead of this process's run (:func:`compile_ahead`)
+_AHEAD: list = []
+
+
+def _compile_behind_a_run(entries: list) -> None:
+    """:func:`_compile` in a helper process: Ctrl-C is the run's to handle (it stops us), and a kernel
+    that fails here is the run's to report (it compiles what it reaches itself)."""
+    import signal
+    import sys
+
+    signal.signal(signal.SIGINT, signal.SIG_IGN)
+    try:
+        _compile(entries)
+    except Exception:  # noqa: BLE001 - see the docstring
+        sys.exit(1)
+
+
+def compile_ahead(kind: str, processes: int | None = None) -> int:
+    """Start compiling the kernels of a run on a shape of ``kind`` in ``processes - 1`` other
+    processes (default: the cores), from the last one a run reaches backwards, while the run
+    compiles what it reaches first itself; :func:`finish_ahead` waits for them. Returns how many
+    it started (none on one core).
+
+    The run and the helpers meet about halfway: each kernel is compiled by whichever gets to it
+    first and found in numba's cache by the other (a dispatcher looks there before compiling).
+    """
+    entries = kernels((kind,))[::-1]
+    n = max(0, min((processes or os.cpu_count() or 1) - 1, len(entries)))
+    context = multiprocessing.get_context("spawn")  # a fork of a process with numba's threads may hang
+    for i in range(n):
+        helper = context.Process(target=_compile_behind_a_run, args=(entries[i::n],), daemon=True)
+        helper.start()
+        _AHEAD.append(helper)
+    return n
+
+
+def finish_ahead(cancel: bool = False) -> None:
+    """Wait for the processes :func:`compile_ahead` started, so that numba's cache holds every kernel
+    for the next run (``cancel``: stop them instead, as a run that failed or was interrupted does)."""
+    while _AHEAD:
+        helper = _AHEAD.pop()
+        if cancel:
+            helper.terminate()
+        helper.join()
+        if helper.exitcode and not cancel:
+            logging.getLogger(__name__).warning("the process compiling kernels ahead of the run failed "
+                                                "(exit %s); the run compiled what it needed itself",
+                                                helper.exitcode)
 
 
 def compiled(kind: str) -> bool:
-    """Whether numba's cache holds code for the kernels of a run on a shape of ``kind`` (a probe of one
-    kernel per module; False when the cache cannot be read)."""
+    """Whether numba's cache holds code for every kernel of the list of a run on a shape of ``kind``
+    (False when the cache cannot be read)."""
     import importlib
 
     import numba
 
     if numba.config.DISABLE_JIT:
         return True  # nothing is compiled, nothing to wait for
-    for probe in _PROBES[kind]:
-        module, name = probe.split(":")
+    for name in dict.fromkeys(entry[0] for entry in kernels((kind,))):
+        module, function = name.split(":")
         try:
-            dispatcher = getattr(importlib.import_module(f"intrinsym.{module}"), name)
+            dispatcher = getattr(importlib.import_module(f"intrinsym.{module}"), function)
             index = dispatcher._cache._cache_file._load_index()  # {} when absent or stale
         except Exception:  # noqa: BLE001 - numba's private cache API moved: assume cold
             return False
         if not index:
             return False
     return True
+
+
+if __name__ == "__main__":
+    import sys
+
+    if sys.argv[1:] != ["--record"]:
+        sys.exit("usage: python -m intrinsym.warmup --record   (writes intrinsym/_kernels.json)")
+    for kind, entries in record().items():
+        print(f"{kind}: {len(entries)} kernels, {sum(e[2] for e in entries):.0f} s compiling in one process")

@@ -6,7 +6,7 @@ Part of :mod:`intrinsym.clustering.spectral`'s algorithm (see its docstring for 
 from __future__ import annotations
 
 import numpy as np
-from numba import njit, prange
+from numba import njit
 
 from ._checks import _as_float, _as_int, _as_square, _check_square
 from .eigen import _symmetrize_inplace
@@ -122,10 +122,10 @@ def local_scaling_affinity(dist, K: int = 7, groups=None, overwrite_dist: bool =
     return d
 
 
-@njit(cache=True, parallel=True)
+@njit(cache=True)
 def _scaled_gaussian_inplace(d, sigma):
     n = d.shape[0]
-    for i in prange(n):
+    for i in range(n):
         for j in range(n):
             d[i, j] = 0.0 if i == j else np.exp(-(d[i, j] * d[i, j]) / (sigma[i] * sigma[j]))
 

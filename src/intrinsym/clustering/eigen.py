@@ -11,7 +11,7 @@ import logging
 
 import numpy as np
 import scipy.linalg
-from numba import njit, prange
+from numba import njit
 from scipy.sparse.linalg import ArpackError, ArpackNoConvergence, LinearOperator, eigsh
 
 from ._checks import _TILE, _as_float, _as_square, _check_square
@@ -133,11 +133,11 @@ def _sparse_if_worth_it(lap: np.ndarray, drop: float = 1e-12, max_share: float =
     return scipy.sparse.csr_matrix((data, indices, indptr), shape=lap.shape)
 
 
-@njit(cache=True, parallel=True)
+@njit(cache=True)
 def _row_counts_above(a, drop):
     n = a.shape[0]
     counts = np.zeros(n, np.int64)
-    for i in prange(n):
+    for i in range(n):
         c = 0
         for j in range(a.shape[1]):
             if a[i, j] > drop:
@@ -146,11 +146,11 @@ def _row_counts_above(a, drop):
     return counts
 
 
-@njit(cache=True, parallel=True)
+@njit(cache=True)
 def _csr_fill(a, drop, indptr):
     indices = np.empty(indptr[-1], np.int64)
     data = np.empty(indptr[-1])
-    for i in prange(a.shape[0]):
+    for i in range(a.shape[0]):
         k = indptr[i]
         for j in range(a.shape[1]):
             if a[i, j] > drop:

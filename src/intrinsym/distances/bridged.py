@@ -22,16 +22,23 @@ from __future__ import annotations
 import numba as nb
 import numpy as np
 
+from .._threads import in_blocks
+
 __all__ = ["bridge_closure", "bridged_distances"]
 
 
-@nb.njit(parallel=True, cache=True)
 def _min_plus(A, B):
     """(A min-plus B)[i, j] = min_k A[i, k] + B[k, j]."""
+    out = np.full((A.shape[0], B.shape[1]), np.inf)
+    in_blocks(_min_plus_rows, A.shape[0], A, B, out)
+    return out
+
+
+@nb.njit(cache=True, nogil=True)
+def _min_plus_rows(A, B, out, lo, hi):
     n, e = A.shape
     m = B.shape[1]
-    out = np.full((n, m), np.inf)
-    for i in nb.prange(n):
+    for i in range(lo, hi):
         for k in range(e):
             a = A[i, k]
             if a == np.inf:
@@ -40,7 +47,7 @@ def _min_plus(A, B):
                 v = a + B[k, j]
                 if v < out[i, j]:
                     out[i, j] = v
-    return out
+
 
 
 def bridge_closure(D_ends: np.ndarray, ends: np.ndarray, length: np.ndarray) -> np.ndarray:

@@ -17,7 +17,9 @@ intrinsic: it never looks at vertex coordinates.
 from __future__ import annotations
 
 import numpy as np
-from numba import njit, prange
+from numba import njit
+
+from .._threads import in_blocks
 
 #: Measured on TOSCA and PSB meshes against exact MMP (BENCHMARKS.md): going
 #: from 0 to 1 lowered the worst error by about a third, at no cost.
@@ -157,8 +159,7 @@ def _march(inc_ptr, inc_w, inc_l2, free, reach, source, targets, n_distinct_targ
     return out
 
 
-@njit(cache=True, parallel=True)
-def fmm_distance_rows(inc_ptr, inc_w, inc_l2, free, reach, sources, targets):
+def fmm_distance_rows(inc_ptr, inc_w, inc_l2, free, reach, sources, targets, *, threads=None):
     """Distances from each of ``sources`` to each of ``targets`` (vertex ids).
 
     Parameters
@@ -175,12 +176,19 @@ def fmm_distance_rows(inc_ptr, inc_w, inc_l2, free, reach, sources, targets):
     -------
     (len(sources), len(targets)) float64; inf where a target is unreachable
     (another component).
+    threads : threads marching at once (default: :func:`~intrinsym._threads.default_threads`).
     """
     out = np.empty((sources.shape[0], targets.shape[0]))
     n_distinct = np.unique(targets).shape[0]
-    for i in prange(sources.shape[0]):
-        out[i] = _march(inc_ptr, inc_w, inc_l2, free, reach, sources[i], targets, n_distinct)
+    in_blocks(_march_rows, sources.shape[0], inc_ptr, inc_w, inc_l2, free, float(reach), sources, targets,
+              n_distinct, out, threads=threads)
     return out
+
+
+@njit(cache=True, nogil=True)
+def _march_rows(inc_ptr, inc_w, inc_l2, free, reach, sources, targets, n_distinct, out, lo, hi):
+    for i in range(lo, hi):
+        out[i] = _march(inc_ptr, inc_w, inc_l2, free, reach, sources[i], targets, n_distinct)
 
 
 def corner_incidence(faces: np.ndarray, len2: np.ndarray, n_vertices: int):

@@ -188,11 +188,8 @@ class GeodesicSolver:
         idx = np.asarray(idx, np.int64)
         sources = self.sample_vertex[idx]
         if self.method == "fmm":
-            import numba
-
-            numba.set_num_threads(min(self.workers, numba.config.NUMBA_NUM_THREADS))
             return fmm_distance_rows(*self._incidence, self._free, DEFAULT_REACH, sources,
-                                     self.sample_vertex)
+                                     self.sample_vertex, threads=self.workers)
         # exact MMP (pygeodesic's C++) is known to assert or crash on some
         # meshes: it always runs in worker processes, so a crash is an error
         # message, not a dead run

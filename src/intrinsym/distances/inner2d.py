@@ -40,8 +40,9 @@ from __future__ import annotations
 import math
 
 import numpy as np
-from numba import njit, prange
+from numba import njit
 
+from .._threads import in_blocks
 from .._log import logger
 from ..constants import COLLINEAR_RTOL
 from ..errors import InputError
@@ -316,14 +317,14 @@ def _visible(px, py, pk, qx, qy, qk, cone, geo, buf, stamp, ctr):
     return True
 
 
-@njit(cache=True, parallel=True)
+@njit(cache=True)
 def _vis_cross(P, Pk, Q, Qk, cone, geo):
     """Visibility between every point of P (m,2) and every point of Q (k,2)."""
     m = P.shape[0]
     k = Q.shape[0]
     E = geo[0].shape[0]
     out = np.zeros((m, k), dtype=np.bool_)
-    for i in prange(m):
+    for i in range(m):
         buf = np.empty(E + 1)
         stamp = np.zeros(E, dtype=np.int64)
         ctr = np.zeros(1, dtype=np.int64)
@@ -332,13 +333,13 @@ def _vis_cross(P, Pk, Q, Qk, cone, geo):
     return out
 
 
-@njit(cache=True, parallel=True)
+@njit(cache=True)
 def _vis_self(P, Pk, cone, geo):
     """Symmetric visibility among the points of P (m,2); each pair tested once."""
     m = P.shape[0]
     E = geo[0].shape[0]
     out = np.zeros((m, m), dtype=np.bool_)
-    for i in prange(m):
+    for i in range(m):
         buf = np.empty(E + 1)
         stamp = np.zeros(E, dtype=np.int64)
         ctr = np.zeros(1, dtype=np.int64)
@@ -350,24 +351,24 @@ def _vis_self(P, Pk, cone, geo):
     return out
 
 
-@njit(cache=True, parallel=True)
+@njit(cache=True)
 def _inside_all(P, geo):
     E = geo[0].shape[0]
     out = np.zeros(P.shape[0], dtype=np.bool_)
-    for i in prange(P.shape[0]):
+    for i in range(P.shape[0]):
         stamp = np.zeros(E, dtype=np.int64)
         ctr = np.zeros(1, dtype=np.int64)
         out[i] = _in_closed(P[i, 0], P[i, 1], geo, stamp, ctr)
     return out
 
 
-@njit(cache=True, parallel=True)
+@njit(cache=True)
 def _first_hop(ptr, nbr, dist, G):
     """A(s, r) = min over visible reflex r' of |s - r'| + G(r', r).  -> (n, R)."""
     n = ptr.shape[0] - 1
     R = G.shape[0]
     A = np.full((n, R), np.inf)
-    for s in prange(n):
+    for s in range(n):
         for kk in range(ptr[s], ptr[s + 1]):
             rp = nbr[kk]
             d0 = dist[kk]
@@ -378,19 +379,23 @@ def _first_hop(ptr, nbr, dist, G):
     return A
 
 
-@njit(cache=True, parallel=True)
 def _rows_kernel(idx, pts, A, ptr, nbr, dist, cone, geo):
-    """Distance rows D[idx, :].
+    """Distance rows D[idx, :] (:func:`_rows_block` on threads).
 
     Symmetric by construction: the visibility test always runs from the
     lower-indexed point, and the reflex path term is the minimum over both
     directions, so D[s, t] and D[t, s] come out bit-identical.
     """
+    out = np.empty((idx.shape[0], pts.shape[0]))
+    in_blocks(_rows_block, idx.shape[0], idx, pts, A, ptr, nbr, dist, cone, geo, out)
+    return out
+
+
+@njit(cache=True, nogil=True)
+def _rows_block(idx, pts, A, ptr, nbr, dist, cone, geo, out, lo, hi):
     n = pts.shape[0]
-    m = idx.shape[0]
     E = geo[0].shape[0]
-    out = np.empty((m, n))
-    for k in prange(m):
+    for k in range(lo, hi):
         s = idx[k]
         buf = np.empty(E + 1)
         stamp = np.zeros(E, dtype=np.int64)
@@ -417,7 +422,7 @@ def _rows_kernel(idx, pts, A, ptr, nbr, dist, cone, geo):
                 if v < best:
                     best = v
             out[k, t] = best
-    return out
+
 
 
 # ----------------------------------------------------------------------------

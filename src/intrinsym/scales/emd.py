@@ -60,8 +60,9 @@ units, ``G_ij = |i - j|``), the natural reading of a histogram EMD; pass
 from __future__ import annotations
 
 import numpy as np
-from numba import njit, prange
+from numba import njit
 
+from .._threads import in_blocks
 from ..errors import InputError
 
 __all__ = [
@@ -268,14 +269,18 @@ def emd_hat_1d(p, q, bin_width=1.0, extra_mass_penalty=-1.0):
     return float(emd_hat_1d_kernel(p, q, w, pen, seg_len, seg_slope))
 
 
-@njit(cache=True, parallel=True)
 def _emd_full(H, w, pen):
-    m, n = H.shape
-    out = np.zeros((m, m))
+    out = np.zeros((H.shape[0], H.shape[0]))
     # fold rows i and m-1-i into one task so every task has m-1 pairs
     # (the upper triangle would otherwise load the first thread most)
-    half = (m + 1) // 2
-    for t in prange(half):
+    in_blocks(_emd_full_block, (H.shape[0] + 1) // 2, H, w, pen, out)
+    return out
+
+
+@njit(cache=True, nogil=True)
+def _emd_full_block(H, w, pen, out, lo, hi):
+    m, n = H.shape
+    for t in range(lo, hi):
         seg_len = np.empty(2 * n + 1)
         seg_slope = np.empty(2 * n + 1)
         i = t
@@ -289,15 +294,18 @@ def _emd_full(H, w, pen):
                 v = emd_hat_1d_kernel(H[i2], H[j], w, pen, seg_len, seg_slope)
                 out[i2, j] = v
                 out[j, i2] = v
+
+
+def _emd_rows(H, rows, w, pen):
+    out = np.empty((rows.shape[0], H.shape[0]))
+    in_blocks(_emd_rows_block, rows.shape[0], H, rows, w, pen, out)
     return out
 
 
-@njit(cache=True, parallel=True)
-def _emd_rows(H, rows, w, pen):
+@njit(cache=True, nogil=True)
+def _emd_rows_block(H, rows, w, pen, out, lo, hi):
     m, n = H.shape
-    r = rows.shape[0]
-    out = np.empty((r, m))
-    for a in prange(r):
+    for a in range(lo, hi):
         seg_len = np.empty(2 * n + 1)
         seg_slope = np.empty(2 * n + 1)
         i = rows[a]
@@ -306,7 +314,6 @@ def _emd_rows(H, rows, w, pen):
                 out[a, j] = 0.0
             else:
                 out[a, j] = emd_hat_1d_kernel(H[i], H[j], w, pen, seg_len, seg_slope)
-    return out
 
 
 def emd_hat_matrix(profiles, bin_width=1.0, *, rows=None, extra_mass_penalty=-1.0):
@@ -352,13 +359,18 @@ def emd_hat_matrix(profiles, bin_width=1.0, *, rows=None, extra_mass_penalty=-1.
     return _emd_rows(H, r, w, pen)
 
 
-@njit(cache=True, parallel=True)
 def _emd_nearest(Q, R, order, sorted_mass, w, pen):
+    best_idx = np.full(Q.shape[0], -1, np.int64)
+    best_val = np.full(Q.shape[0], np.inf)
+    in_blocks(_emd_nearest_block, Q.shape[0], Q, R, order, sorted_mass, w, pen, best_idx, best_val)
+    return best_idx, best_val
+
+
+@njit(cache=True, nogil=True)
+def _emd_nearest_block(Q, R, order, sorted_mass, w, pen, best_idx, best_val, lo, hi):
     nq, n = Q.shape
     m = R.shape[0]
-    best_idx = np.full(nq, -1, np.int64)
-    best_val = np.full(nq, np.inf)
-    for a in prange(nq):
+    for a in range(lo, hi):
         seg_len = np.empty(2 * n + 1)
         seg_slope = np.empty(2 * n + 1)
         mq = 0.0
@@ -391,7 +403,6 @@ def _emd_nearest(Q, R, order, sorted_mass, w, pen):
                 bi = j
         best_idx[a] = bi
         best_val[a] = best
-    return best_idx, best_val
 
 
 def emd_hat_nearest(queries, reference, bin_width=1.0, *, extra_mass_penalty=-1.0):

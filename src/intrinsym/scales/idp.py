@@ -25,7 +25,7 @@ ablation: the (unweighted) mean width of the supporting pairs and the width
 from __future__ import annotations
 
 import numpy as np
-from numba import njit, prange
+from numba import njit
 
 from ..errors import InputError
 
@@ -49,12 +49,12 @@ def _pair_distance(D, p, q, s, t):
     return d1 if d1 < d2 else d2
 
 
-@njit(cache=True, parallel=True)
+@njit(cache=True)
 def _idp_kernel(D, pairs, support, set_ptr, set_pairs, L, n_bins, sigma_b):
     m = pairs.shape[0]
     out = np.zeros((m, n_bins))
     inv_h2 = 1.0 / (sigma_b * L) ** 2
-    for i in prange(m):
+    for i in range(m):
         p = pairs[i, 0]
         q = pairs[i, 1]
         g = support[i]
@@ -84,11 +84,11 @@ def _idp_kernel(D, pairs, support, set_ptr, set_pairs, L, n_bins, sigma_b):
     return out
 
 
-@njit(cache=True, parallel=True)
+@njit(cache=True)
 def _mean_width_kernel(D, support, set_ptr, set_pairs):
     m = support.shape[0]
     out = np.empty((m, 1))
-    for i in prange(m):
+    for i in range(m):
         g = support[i]
         acc = 0.0
         for k in range(set_ptr[g], set_ptr[g + 1]):

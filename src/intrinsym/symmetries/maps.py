@@ -57,7 +57,7 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 import numpy as np
-from numba import njit, prange
+from numba import njit
 
 from ..voting.criterion import _consistency, _greedy_matching, _passes, _peel
 
@@ -201,7 +201,7 @@ def _shell_best(D, y0, r, xa, xb, ys, A, B, eps, tol):
     return b_y, _agreeing(xa, xb, D[b_y], A, B, eps, tol)
 
 
-@njit(cache=True, parallel=True)
+@njit(cache=True)
 def _extend(D, xs, src, tgt, A, B, cand, eps, tol):
     """Each x's best image among ``cand`` and that image's agreement count with the anchors a_k -> b_k.
 
@@ -212,7 +212,7 @@ def _extend(D, xs, src, tgt, A, B, cand, eps, tol):
     m = len(xs)
     best = np.empty(m, np.int64)
     agree = np.empty(m, np.int64)
-    for q in prange(m):
+    for q in range(m):
         rx = D[xs[q]]
         s_best = 0
         r = np.inf
@@ -226,7 +226,7 @@ def _extend(D, xs, src, tgt, A, B, cand, eps, tol):
     return best, agree
 
 
-@njit(cache=True, parallel=True)
+@njit(cache=True)
 def _grow(D, xs, nbr, image, A, B, eps, tol):
     """One wave of growing a map along the shape: each x's image near where its nearest mapped
     neighbour s goes (among f(s) and its neighbours, by :func:`_shell_best`), and that image's
@@ -235,7 +235,7 @@ def _grow(D, xs, nbr, image, A, B, eps, tol):
     best = np.empty(m, np.int64)
     agree = np.empty(m, np.int64)
     width = nbr.shape[1]
-    for q in prange(m):
+    for q in range(m):
         best[q] = -1
         agree[q] = 0
         x = xs[q]
@@ -254,10 +254,10 @@ def _grow(D, xs, nbr, image, A, B, eps, tol):
     return best, agree
 
 
-@njit(cache=True, parallel=True)
+@njit(cache=True)
 def _agreement(D, xs, ys, A, B, eps, tol):
     out = np.empty(len(xs), np.int64)
-    for q in prange(len(xs)):
+    for q in range(len(xs)):
         rx = D[xs[q]]
         out[q] = _agreeing(_gather(rx, A), _gather(rx, B), D[ys[q]], A, B, eps, tol)
     return out

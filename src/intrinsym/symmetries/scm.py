@@ -30,9 +30,10 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 import numpy as np
-from numba import njit, prange
+from numba import njit
 from scipy.spatial import cKDTree
 
+from .._threads import in_blocks
 from ..voting.criterion import criterion_deviation
 
 
@@ -78,11 +79,16 @@ def _nearest_offset(O, cand, p, t0, t1, t2, sign):
     return cand[p, best], best_dd
 
 
-@njit(cache=True, parallel=True)
 def _translation_bounds(D, idx, X, O, cand, stride):
+    out = np.full((cand.shape[0], cand.shape[1] - 1), np.inf)
+    in_blocks(_translation_block, cand.shape[0], D, idx, X, O, cand, stride, out)
+    return out
+
+
+@njit(cache=True, nogil=True)
+def _translation_block(D, idx, X, O, cand, stride, out, lo, hi):
     m, kc = cand.shape
-    out = np.full((m, kc - 1), np.inf)
-    for a in prange(m):
+    for a in range(lo, hi):
         for kk in range(kc - 1):
             b = cand[a, kk + 1]
             if b == a:
@@ -112,7 +118,6 @@ def _translation_bounds(D, idx, X, O, cand, stride):
                 count += 1
             if count > 0:
                 out[a, kk] = np.sqrt(total / count)
-    return out
 
 
 @njit(cache=True)

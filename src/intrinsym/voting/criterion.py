@@ -17,7 +17,9 @@ The kernels read only the two rows ``D[x]`` and ``D[x']``: for a candidate
 from __future__ import annotations
 
 import numpy as np
-from numba import njit, prange
+from numba import njit
+
+from .._threads import in_blocks
 
 
 @njit(cache=True, inline="always")
@@ -116,38 +118,25 @@ def _sort_column(a, start, stop, col):
             a[j, col] = v
 
 
-@njit(cache=True, parallel=True)
+@njit(cache=True)
 def _count_rows(D, x, xp, eps, tol, order, vals, rxo):
     n = D.shape[0]
     counts = np.zeros(n, np.int64)
     rx = D[x]
     rxp = D[xp]
     dummy = np.empty((0, 2), np.int64)
-    for i in prange(n):
+    for i in range(n):
         counts[i] = _scan_row(D, rx, rxp, order, vals, rxo, i, eps, tol, 0.0, dummy, 0, False)
     return counts
 
 
-@njit(cache=True, parallel=True)
-def _fill_rows(D, x, xp, eps, tol, min_width, order, vals, rxo, offsets, out):
-    """Each row's pairs from ``out[offsets[i]]`` (room for the upper bound), then all of them packed in order."""
-    n = D.shape[0]
+@njit(cache=True, nogil=True)
+def _fill_rows(D, x, xp, eps, tol, min_width, order, vals, rxo, offsets, out, kept, lo, hi):
+    """Rows ``lo <= i < hi``: each row's pairs from ``out[offsets[i]]`` (room for the upper bound), their count in ``kept``."""
     rx = D[x]
     rxp = D[xp]
-    kept = np.zeros(n, np.int64)
-    for i in prange(n):
+    for i in range(lo, hi):
         kept[i] = _scan_row(D, rx, rxp, order, vals, rxo, i, eps, tol, min_width, out, offsets[i], True)
-    total = 0
-    for i in range(n):
-        total += kept[i]
-    packed = np.empty((total, 2), np.int64)
-    k = 0
-    for i in range(n):  # element by element: a slice assignment compiles its shape checks' messages
-        for t in range(offsets[i], offsets[i] + kept[i]):
-            packed[k, 0] = out[t, 0]
-            packed[k, 1] = out[t, 1]
-            k += 1
-    return packed
 
 
 def pairs_satisfying(D: np.ndarray, pair, *, eps_d: float, tol: float = 0.0, min_width: float = 0.0) -> np.ndarray:
@@ -175,13 +164,17 @@ def pairs_satisfying(D: np.ndarray, pair, *, eps_d: float, tol: float = 0.0, min
     offsets = np.zeros(len(counts), np.int64)
     np.cumsum(counts[:-1], out=offsets[1:])
     room = np.empty((int(counts.sum()), 2), np.int64)
-    return _fill_rows(D, x, xp, eps, tol, float(min_width), order, vals, rxo, offsets, room)
+    kept = np.zeros(len(counts), np.int64)
+    in_blocks(_fill_rows, len(counts), D, x, xp, eps, tol, float(min_width), order, vals, rxo, offsets, room, kept)
+    # each row's kept pairs, packed in row order
+    start = np.repeat(offsets - (np.cumsum(kept) - kept), kept)
+    return room[start + np.arange(len(start))]
 
 
-@njit(cache=True, parallel=True)
+@njit(cache=True)
 def _filter(D, cand, x, xp, eps, tol):
     keep = np.zeros(cand.shape[0], np.bool_)
-    for k in prange(cand.shape[0]):
+    for k in range(cand.shape[0]):
         i = cand[k, 0]
         j = cand[k, 1]
         keep[k] = _passes(D[x, i], D[xp, j], D[x, j], D[xp, i], eps, tol)
@@ -197,10 +190,10 @@ def filter_satisfying(D, candidates: np.ndarray, pair, *, eps_d: float, tol: flo
     return candidates[keep]
 
 
-@njit(cache=True, parallel=True)
+@njit(cache=True)
 def _deviation(D, x, xp, pairs):
     out = np.empty(pairs.shape[0])
-    for k in prange(pairs.shape[0]):
+    for k in range(pairs.shape[0]):
         i = pairs[k, 0]
         j = pairs[k, 1]
         out[k] = max(abs(D[x, i] - D[xp, j]), abs(D[x, j] - D[xp, i]))
@@ -234,20 +227,25 @@ def _greedy_matching(pairs, order, n):
     return keep[:m]
 
 
-@njit(cache=True, parallel=True)
 def _consistency(D, pairs, eps, tol):
+    """The pairwise agreement under (1) of ``pairs`` (m, 2) and its row sums: (A (m, m) bool, degree (m,))."""
+    m = pairs.shape[0]
+    A = np.empty((m, m), np.bool_)
+    degree = np.empty(m, np.int64)
+    in_blocks(_consistency_rows, m, D, pairs[:, 0].copy(), pairs[:, 1].copy(), eps, tol, A, degree)
+    return A, degree
+
+
+@njit(cache=True, nogil=True)
+def _consistency_rows(D, first, second, eps, tol, A, degree, lo, hi):
     # Every row in full, though (1) is symmetric in its two pairs (for a
     # symmetric D) and the upper triangle would do: the mirrored write
     # A[b, a] touched a new cache line per test and the triangle left one
     # thread three quarters of the work. Each row gathers its four distances
     # first, then tests them (branch-free). Returns A and its row sums
     # (the peel's degrees, counted here while the row is in cache).
-    m = pairs.shape[0]
-    first = pairs[:, 0].copy()
-    second = pairs[:, 1].copy()
-    A = np.empty((m, m), np.bool_)
-    degree = np.empty(m, np.int64)
-    for a in prange(m):
+    m = first.shape[0]
+    for a in range(lo, hi):
         rx = D[first[a]]
         rxp = D[second[a]]
         g1 = np.empty(m)
@@ -269,7 +267,6 @@ def _consistency(D, pairs, eps, tol):
         for b in range(m):
             c += row[b]
         degree[a] = c
-    return A, degree
 
 
 def _peel(A, rho, degree=None):

@@ -20,7 +20,7 @@ from __future__ import annotations
 from dataclasses import dataclass, field
 
 import numpy as np
-from numba import njit, prange
+from numba import njit
 
 from .._log import logger, progress
 from .._rng import as_generator
@@ -153,7 +153,7 @@ def _width_bin_fill(D, min_width, lo, scale, bins, next_slot, total):
     return out_i, out_j
 
 
-@njit(cache=True, parallel=True)
+@njit(cache=True)
 def _closest_rows(C, D, min_width, k):
     """For every row of C, the k rows nearest in L1 (among j with D[i, j] >= min_width).
 
@@ -164,7 +164,7 @@ def _closest_rows(C, D, min_width, k):
     k = min(k, n)
     partners = np.zeros((n, k), np.int64)
     ok = np.zeros((n, k), np.bool_)
-    for i in prange(n):
+    for i in range(n):
         # the k first of a stable sort by distance, kept by insertion (a full sort
         # of every row was half of the sweep's set-up at n = 3,000); entries left
         # at inf are the rows excluded by min_width, in index order as a stable sort has them
