@@ -31,6 +31,7 @@ from ._common import DEFAULT_DATA, ROOT, Context, machine, progress
 #: the page's sections, in order: (module, title)
 SECTIONS = [
     ("distances", "Distances"),
+    ("coarse", "Distances on a coarser mesh: fast marching at the samples' resolution"),
     ("speed", "Speed"),
     ("processes", "Speed as a user times it: whole processes"),
     ("scenes", "Quality on generated scenes"),

@@ -24,18 +24,14 @@ BAR = dict(mean_pct=0.5, max_pct=1.5, michael_seconds=45.0)
 
 
 def _matrix(shape, samples, method, workers):
-    import numba
-
     from intrinsym import intrinsic_distances
 
-    numba.set_num_threads(workers)
     t = time.perf_counter()
-    d = intrinsic_distances(shape, samples, method=method, workers=workers, cache=False)
-    numba.set_num_threads(numba.config.NUMBA_NUM_THREADS)
+    d = intrinsic_distances(shape, samples, method=method, workers=workers, cache=False)  # workers: its threads
     return d.matrix, time.perf_counter() - t
 
 
-def _mesh(path, n, ref_rows):
+def _mesh(path, n, ref_rows, methods=("fmm", "heat"), workers_tried=(1, 2)):
     from intrinsym import load_shape, sample_shape
     from intrinsym.distances import make_solver
 
@@ -50,9 +46,9 @@ def _mesh(path, n, ref_rows):
     out = {"vertices": int(len(mesh.vertices)), "samples": n, "ref_rows": int(len(rows)),
            "exact_full_s_est": t_exact * n / len(rows)}
     diameter = None
-    for method in ("fmm", "heat"):
+    for method in methods:
         res = {}
-        for workers in (1, 2):
+        for workers in workers_tried:
             D, res[f"s_{workers}"] = _matrix(mesh, samples, method, workers)
         diameter = diameter or float(D.max())
         err = np.abs(D[rows] - exact_rows) / diameter

@@ -8,10 +8,12 @@ segmentation enhancement, writing), with the enhancement's own seconds from the 
 
 - *first run*: numba's cache and the distance cache in fresh folders (``NUMBA_CACHE_DIR``,
   ``INTRINSYM_CACHE_DIR``), as after a fresh install: the run finds no compiled kernel and compiles
-  those of its kind first, in parallel processes (:mod:`intrinsym.warmup`); the same with
-  ``INTRINSYM_WARMUP=0`` (each kernel compiled by the run when it first calls it, one after the
-  other, as before issue 19's warmup) in the same benchmark run, for the ratio;
-- *warm*: the same cache again, the distance cache off (``--no-cache``), three runs, the median.
+  what it reaches while a helper process compiles the kernel list from its end
+  (:func:`intrinsym.warmup.compile_ahead`); the same with ``INTRINSYM_WARMUP=0`` (no helper: each
+  kernel compiled by the run when it first calls it) in the same benchmark run, for the ratio;
+- *warm*: the same cache again, the distance cache off (``--no-cache``), three runs, the median;
+- *every MPEG-7 class*: one silhouette of each of the 70 classes (``CLASS-1.gif``), one warm run
+  each, ``--largest-blob`` (some have specks); the distribution and the slowest five.
 """
 
 from __future__ import annotations
@@ -32,6 +34,7 @@ from ._common import ROOT, f2, progress, table
 SHAPES_2D = ["2d/mpeg7/apple-1.gif", "2d/mpeg7/bat-1.gif", "2d/mpeg7/camel-1.gif", "2d/mpeg7/horse-1.gif",
              "2d/mpeg7/octopus-1.gif"]
 MESH_3D = "3d/tosca/michael0.off"
+MPEG7 = "2d/mpeg7"
 WARM_RUNS = 3
 GOALS = {"first demo": 20.0, "overhead": 0.7, "2D": 3.0, "3D": 20.0}
 
@@ -72,7 +75,7 @@ def run(ctx) -> dict:
         env.pop("INTRINSYM_WARMUP", None)
         first = {**env, "INTRINSYM_CACHE_DIR": tempfile.mkdtemp(prefix="intrinsym-cache-")}
         progress("processes: demo, first run")
-        rows.append({"what": "intrinsym demo, first run (fresh caches: compiling first, in parallel)",
+        rows.append({"what": "intrinsym demo, first run (fresh caches: compiling as it goes, a helper ahead)",
                      "kind": "first demo", **_run(["demo", *small], first)})
     progress("processes: demo, warm")
     rows.append({"what": "intrinsym demo", "kind": "demo",
@@ -85,11 +88,19 @@ def run(ctx) -> dict:
                                     for _ in range(WARM_RUNS)])})
     if not ctx.quick and ctx.has(MESH_3D):
         # the demo and the silhouettes are 2D: the first mesh compiles the 3D kernels
-        for what, kind in (("first 3D run", "first 3D"), ("again", "3D")):
+        for what, kind, extra in (("first 3D run", "first 3D", []), ("again", "3D", []),
+                                  ("again, --method fmm-coarse", "3D coarse", ["--method", "fmm-coarse"])):
             progress(f"processes: {MESH_3D}, {what}")
             rows.append({"what": f"intrinsym detect {MESH_3D}, {what}", "kind": kind,
-                         **_run(["detect", str(ctx.path(MESH_3D)), "--no-cache"], env)})
-    return {"rows": rows, "goals": GOALS}
+                         **_run(["detect", str(ctx.path(MESH_3D)), "--no-cache", *extra], env)})
+    classes = []
+    if ctx.has(MPEG7):
+        names = sorted({p.name.rsplit("-", 1)[0] for p in ctx.path(MPEG7).glob("*-1.gif")})
+        for name in ctx.pick(names, names[:2]):
+            progress(f"processes: every class, {name}")
+            classes.append({"class": name, **_run(["detect", str(ctx.path(f"{MPEG7}/{name}-1.gif")), "-n", "500",
+                                                   "--no-cache", "--largest-blob"], env)})
+    return {"rows": rows, "goals": GOALS, "classes": classes}
 
 
 def render(res: dict, ctx, figures) -> str:
@@ -118,8 +129,22 @@ def render(res: dict, ctx, figures) -> str:
     if two:
         out.append(f"- 2D, 500 samples, as a process: {min(two):.1f}-{max(two):.1f} s on {len(two)} MPEG-7 shapes "
                    f"(goal <= {g['2D']:.0f} s).")
-    three = [r["wall"] for r in rows if r["kind"] == "3D" and "wall" in r]
-    if three:
-        out.append(f"- 3D, 3,000 samples on a 52K-vertex mesh, as a process: {three[0]:.1f} s (goal <= "
-                   f"{g['3D']:.0f} s, issue 19).")
+    for kind, how in (("3D", "the default fmm"), ("3D coarse", "fmm-coarse")):
+        three = [r["wall"] for r in rows if r["kind"] == kind and "wall" in r]
+        if three:
+            out.append(f"- 3D, 3,000 samples on a 52K-vertex mesh, as a process, {how}: {three[0]:.1f} s (goal <= "
+                       f"{g['3D']:.0f} s, issue 19): **{'met' if three[0] <= g['3D'] else 'not met'}**.")
+    ok = [c for c in res.get("classes", []) if "wall" in c]
+    if ok:
+        walls = np.array([c["wall"] for c in ok])
+        rests = np.array([c["rest"] for c in ok])
+        slow = sorted(ok, key=lambda c: -c["wall"])[:5]
+        failed = [c["class"] for c in res["classes"] if "wall" not in c]
+        out.append(f"- 2D, 500 samples, one silhouette of each of {len(ok)} MPEG-7 classes, as a process: median "
+                   f"{np.median(walls):.1f} s, 90th percentile {np.percentile(walls, 90):.1f} s, max {walls.max():.1f} s; "
+                   f"{int((walls <= g['2D']).sum())} of {len(ok)} within the goal (<= {g['2D']:.0f} s, issue 19): "
+                   f"**{'met' if walls.max() <= g['2D'] else 'not met'}**. The rest (wall minus stages): median "
+                   f"{np.median(rests):.1f} s. Slowest five: "
+                   + ", ".join(f"{c['class']} {c['wall']:.1f} s (stages {c['stages']:.1f})" for c in slow)
+                   + (f". Failed: {', '.join(failed)}" if failed else "") + ".")
     return "\n".join(out) + "\n"

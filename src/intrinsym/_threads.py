@@ -16,15 +16,33 @@ from __future__ import annotations
 import os
 import threading
 from concurrent.futures import ThreadPoolExecutor, wait
+from contextlib import contextmanager
 
 _POOL: ThreadPoolExecutor | None = None
 _POOL_LOCK = threading.Lock()
+_LIMIT: list = []  # the limits of the open using_threads blocks, innermost last
 
 
 def default_threads() -> int:
-    """Threads a kernel uses: ``NUMBA_NUM_THREADS`` when set (numba's own knob), else the cores."""
+    """Threads a kernel uses: the innermost :func:`using_threads`, else ``NUMBA_NUM_THREADS`` when set
+    (numba's own knob), else the cores."""
+    if _LIMIT:
+        return _LIMIT[-1]
     value = os.environ.get("NUMBA_NUM_THREADS", "")
     return max(1, int(value)) if value.isdigit() else max(1, os.cpu_count() or 1)
+
+
+@contextmanager
+def using_threads(threads: int | None):
+    """Kernels inside use at most ``threads`` threads (None: no change)."""
+    if threads is None:
+        yield
+        return
+    _LIMIT.append(max(1, int(threads)))
+    try:
+        yield
+    finally:
+        _LIMIT.pop()
 
 
 def _pool(workers: int) -> ThreadPoolExecutor:

@@ -88,8 +88,9 @@ def _up_option(p: argparse.ArgumentParser) -> None:
 
 
 def _distance_options(p: argparse.ArgumentParser) -> None:
-    p.add_argument("--method", choices=("auto", "fmm", "exact", "heat"), default="auto",
-                   help="3D geodesic method (default auto = fmm; exact = MMP, the paper's)")
+    p.add_argument("--method", choices=("auto", "fmm", "fmm-coarse", "exact", "heat"), default="auto",
+                   help="3D geodesic method (default auto = fmm; fmm-coarse = fmm on a copy simplified to 5 "
+                        "vertices per sample; exact = MMP, the paper's)")
     p.add_argument("--workers", type=_positive_int, default=None, metavar="W",
                    help="cores to use (default: all)")
     p.add_argument("--no-cache", action="store_true", help="neither read nor write the distance cache")

@@ -15,15 +15,17 @@ from dataclasses import dataclass
 import numpy as np
 
 from .._log import logger, progress
+from .._threads import using_threads
 from .._resources import check_memory
 from ..errors import InputError
 from . import cache as _cache
-from .geodesic3d import METHODS as METHODS_3D
-from .geodesic3d import SYMMETRISE, GeodesicSolver
+from .geodesic3d import METHODS, SYMMETRISE, GeodesicSolver
 
 __all__ = ["DistanceMatrix", "GeodesicSolver", "METHODS_3D", "intrinsic_distances", "make_solver"]
 
 DEFAULT_METHOD_3D = "fmm"
+#: the 3D methods: the solvers' own, and fast marching on a copy coarsened to the sample count (:mod:`.coarse`)
+METHODS_3D = METHODS + ("fmm-coarse",)
 
 #: rows computed per call to a solver: small enough for a smooth progress bar
 ROW_CHUNK = 64
@@ -65,6 +67,11 @@ def make_solver(shape, samples, method: str | None = None, *, workers: int | Non
         return InnerDistanceSolver(shape, samples.positions)
     if shape.kind == "mesh":
         m = DEFAULT_METHOD_3D if method in (None, "auto") else method
+        if m == "fmm-coarse":
+            from .coarse import coarse_mesh
+
+            shape, samples = coarse_mesh(shape, samples) or (shape, samples)
+            m = "fmm"
         return GeodesicSolver(shape, samples, m, workers=workers)
     raise InputError(f"no distance for shapes of kind {shape.kind!r}")
 
@@ -140,7 +147,8 @@ def intrinsic_distances(shape, samples, *, method: str | None = None, workers: i
     ----------
     shape : a Mesh or Region2D.
     samples : its :class:`~intrinsym.sampling.Samples`.
-    method : 3D only: ``"fmm"`` (default), ``"exact"``, ``"heat"``.
+    method : 3D only: ``"fmm"`` (default), ``"fmm-coarse"`` (fast marching on a copy simplified to
+        the sample count, :mod:`.coarse`), ``"exact"``, ``"heat"``.
     workers : cores to use (default: all).
     cache : read and write the on-disk cache (see :mod:`.cache`).
     cache_dir : cache folder (default :func:`~.cache.default_cache_dir`).
@@ -164,7 +172,7 @@ def intrinsic_distances(shape, samples, *, method: str | None = None, workers: i
                 logger.warning("--method %s does not apply to a voxelised volume: its inner distance is used",
                                method)
             name = "volume"
-        how = SYMMETRISE.get(name, "min")
+        how = SYMMETRISE.get("fmm" if name == "fmm-coarse" else name, "min")
     else:
         if prepare:
             raise InputError("pre-processing options apply to meshes; 2D regions are always one region")
@@ -178,8 +186,19 @@ def intrinsic_distances(shape, samples, *, method: str | None = None, workers: i
         if hit is not None and hit.shape == (len(samples), len(samples)):
             logger.info("distances read from cache %s", directory)
             return DistanceMatrix(hit, name, float(hit.max()), 0.0, from_cache=True, preparation=described)
-    n = len(samples)
     t0 = time.perf_counter()
+    with using_threads(workers):
+        D = _solved(shape, samples, name, how, prep, workers)
+    D = _check_connected(D)
+    seconds = time.perf_counter() - t0
+    if cache:
+        _cache.store(directory, key, D)
+    return DistanceMatrix(D, name, float(D.max()), seconds, preparation=described)
+
+
+def _solved(shape, samples, name, how, prep, workers):
+    """The symmetric distance matrix of ``samples`` by method ``name`` (:func:`intrinsic_distances`)."""
+    n = len(samples)
     if prep is not None and prep.voxelize:
         from .volume import VolumeSolver
 
@@ -191,14 +210,11 @@ def intrinsic_distances(shape, samples, *, method: str | None = None, workers: i
         nodes, ends = _with_bridge_ends(samples, prep.bridges)
         check_memory(len(nodes), 2, "the distance matrix")  # samples and bridge ends
         logger.info("%d bridges: %d extra distance sources", len(prep.bridges), len(nodes) - n)
-        solver = GeodesicSolver(prep.mesh, nodes, name, workers=workers)
+        # bridged parts are marched at full resolution (their ends are exact points of the mesh)
+        solver = GeodesicSolver(prep.mesh, nodes, "fmm" if name == "fmm-coarse" else name, workers=workers)
         D_all = _symmetric(_compute(solver, len(nodes), name), how)
         D = bridged_distances(D_all, n, ends, prep.bridges.length)
     else:
         check_memory(n, 2, "the distance matrix")  # the rows and their symmetric average
         D = _symmetric(_compute(make_solver(shape, samples, name, workers=workers), n, name), how)
-    D = _check_connected(D)
-    seconds = time.perf_counter() - t0
-    if cache:
-        _cache.store(directory, key, D)
-    return DistanceMatrix(D, name, float(D.max()), seconds, preparation=described)
+    return D
