@@ -12,8 +12,8 @@ segmentation enhancement, writing), with the enhancement's own seconds from the 
   (:func:`intrinsym.warmup.compile_ahead`); the same with ``INTRINSYM_WARMUP=0`` (no helper: each
   kernel compiled by the run when it first calls it) in the same benchmark run, for the ratio;
 - *warm*: the same cache again, the distance cache off (``--no-cache``), three runs, the median;
-- *every MPEG-7 class*: one silhouette of each of the 70 classes (``CLASS-1.gif``), one warm run
-  each, ``--largest-blob`` (some have specks); the distribution and the slowest five.
+- *every MPEG-7 class*: one silhouette of each of the 70 classes (its lowest-numbered file), one
+  warm run each, ``--largest-blob`` (some have specks); the distribution and the slowest five.
 """
 
 from __future__ import annotations
@@ -95,11 +95,14 @@ def run(ctx) -> dict:
                          **_run(["detect", str(ctx.path(MESH_3D)), "--no-cache", *extra], env)})
     classes = []
     if ctx.has(MPEG7):
-        names = sorted({p.name.rsplit("-", 1)[0] for p in ctx.path(MPEG7).glob("*-1.gif")})
+        first = {}  # each class's lowest-numbered file (some number theirs 01, 02, ...)
+        for path in sorted(ctx.path(MPEG7).glob("*.gif"), key=lambda p: int(p.stem.rsplit("-", 1)[1])):
+            first.setdefault(path.stem.rsplit("-", 1)[0], path)
+        names = sorted(first)
         for name in ctx.pick(names, names[:2]):
             progress(f"processes: every class, {name}")
-            classes.append({"class": name, **_run(["detect", str(ctx.path(f"{MPEG7}/{name}-1.gif")), "-n", "500",
-                                                   "--no-cache", "--largest-blob"], env)})
+            classes.append({"class": name, "file": first[name].name,
+                            **_run(["detect", str(first[name]), "-n", "500", "--no-cache", "--largest-blob"], env)})
     return {"rows": rows, "goals": GOALS, "classes": classes}
 
 
