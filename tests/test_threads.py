@@ -8,7 +8,7 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from intrinsym._threads import default_threads, in_blocks
+from intrinsym._threads import default_threads, in_blocks, using_threads
 
 
 @given(count=st.integers(0, 200), threads=st.integers(1, 6))
@@ -41,15 +41,21 @@ def test_an_error_in_any_block_reaches_the_caller():
         in_blocks(kernel, 10, threads=3)
 
 
-def test_numba_num_threads_sets_the_default(monkeypatch):
+def test_numba_num_threads_sets_the_default_and_using_threads_overrides_it(monkeypatch):
     monkeypatch.setenv("NUMBA_NUM_THREADS", "3")
+    assert default_threads() == 3
+    with using_threads(1):
+        assert default_threads() == 1
+        with using_threads(2):
+            assert default_threads() == 2
+        assert default_threads() == 1
     assert default_threads() == 3
     monkeypatch.delenv("NUMBA_NUM_THREADS")
     assert default_threads() >= 1
 
 
 @pytest.mark.parametrize("threads", [1, 2, 3])
-def test_the_kernels_give_the_same_bits_on_any_number_of_threads(threads, monkeypatch):
+def test_the_kernels_give_the_same_bits_on_any_number_of_threads(threads):
     from intrinsym.distances.fmm import corner_incidence, fmm_distance_rows, free_vertices
     from intrinsym.scales.emd import emd_hat_matrix
     from intrinsym.shapes.generate import figures_on_base_mesh
@@ -72,9 +78,12 @@ def test_the_kernels_give_the_same_bits_on_any_number_of_threads(threads, monkey
         return (pairs, *_consistency(D, pairs, 0.05, 0.0), emd_hat_matrix(H),
                 fmm_distance_rows(*inc, free, 1.0, src, tgt, threads=threads))
 
-    monkeypatch.setenv("NUMBA_NUM_THREADS", "1")
-    serial = run()
-    monkeypatch.setenv("NUMBA_NUM_THREADS", str(threads))
-    for a, b in zip(serial, run()):
+    # (not through NUMBA_NUM_THREADS: numba rereads it when it compiles and refuses a change once its
+    # own threads run)
+    with using_threads(1):
+        serial = run()
+    with using_threads(threads):
+        again = run()
+    for a, b in zip(serial, again):
         assert a.dtype == b.dtype and np.array_equal(a, b)
     assert len(serial[0]) >= 30 and serial[2].sum() > 0  # pairs found, pairs agreeing: not a vacuous match

@@ -184,13 +184,13 @@ def _compile_first(kind: str, args) -> None:
     """On a first run (no compiled kernels in numba's cache) compile them as the run goes and, on the
     other cores, ahead of it (:func:`~.warmup.compile_ahead`), and say so.
 
-    ``INTRINSYM_WARMUP=0`` turns the helpers off (the run then compiles what it uses, in one process).
+    ``INTRINSYM_WARMUP=0`` turns this off (the run then compiles what it uses, in one process, silently).
     """
     from .warmup import compile_ahead, compiled
 
-    if compiled(kind):
+    if os.environ.get("INTRINSYM_WARMUP", "1") == "0" or compiled(kind):
         return
-    helpers = 0 if os.environ.get("INTRINSYM_WARMUP", "1") == "0" else compile_ahead(kind)
+    helpers = compile_ahead(kind)
     if not args.quiet:
         ahead = f", {helpers} more process{'es' if helpers > 1 else ''} compiling ahead of it" if helpers else ""
         print(f"intrinsym: first run: compiling the numba kernels once, as the run goes{ahead} "
