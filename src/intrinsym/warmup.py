@@ -169,15 +169,19 @@ def _signature(args: list) -> tuple:
     return tuple(eval(text, {"__builtins__": {}}, names) for text in args)  # noqa: S307 - our own list
 
 
-def _compile(entries: list) -> float:
-    """Compile each entry's kernel for its argument types (into numba's cache); returns the seconds."""
+def _dispatcher(name: str):
+    """The numba dispatcher a list entry names (``"module:function"`` under intrinsym)."""
     import importlib
 
+    module, function = name.split(":")
+    return getattr(importlib.import_module(f"intrinsym.{module}"), function)
+
+
+def _compile(entries: list) -> float:
+    """Compile each entry's kernel for its argument types (into numba's cache); returns the seconds."""
     t = time.perf_counter()
     for name, args, _ in entries:
-        module, function = name.split(":")
-        dispatcher = getattr(importlib.import_module(f"intrinsym.{module}"), function)
-        dispatcher.compile(_signature(args))
+        _dispatcher(name).compile(_signature(args))
     return time.perf_counter() - t
 
 
@@ -239,38 +243,39 @@ def compile_ahead(kind: str, processes: int | None = None) -> int:
     for i in range(n):
         helper = context.Process(target=_compile_behind_a_run, args=(entries[i::n],), daemon=True)
         helper.start()
-        _AHEAD.append(helper)
+        _AHEAD.append((kind, helper))
     return n
 
 
 def finish_ahead(cancel: bool = False) -> None:
     """Wait for the processes :func:`compile_ahead` started, so that numba's cache holds every kernel
     for the next run (``cancel``: stop them instead, as a run that failed or was interrupted does)."""
+    log = logging.getLogger(__name__)
+    kinds = set()
     while _AHEAD:
-        helper = _AHEAD.pop()
+        kind, helper = _AHEAD.pop()
+        kinds.add(kind)
         if cancel:
             helper.terminate()
         helper.join()
         if helper.exitcode and not cancel:
-            logging.getLogger(__name__).warning("the process compiling kernels ahead of the run failed "
-                                                "(exit %s); the run compiled what it needed itself",
-                                                helper.exitcode)
+            log.warning("the process compiling kernels ahead of the run failed (exit %s); the run compiled "
+                        "what it needed itself", helper.exitcode)
+    if not cancel and any(not compiled(kind) for kind in kinds):
+        log.warning("numba's cache did not keep the compiled kernels (is its folder writable? "
+                    "NUMBA_CACHE_DIR sets it): every run compiles them again")
 
 
 def compiled(kind: str) -> bool:
     """Whether numba's cache holds code for every kernel of the list of a run on a shape of ``kind``
     (False when the cache cannot be read)."""
-    import importlib
-
     import numba
 
     if numba.config.DISABLE_JIT:
         return True  # nothing is compiled, nothing to wait for
     for name in dict.fromkeys(entry[0] for entry in kernels((kind,))):
-        module, function = name.split(":")
         try:
-            dispatcher = getattr(importlib.import_module(f"intrinsym.{module}"), function)
-            index = dispatcher._cache._cache_file._load_index()  # {} when absent or stale
+            index = _dispatcher(name)._cache._cache_file._load_index()  # {} when absent or stale
         except Exception:  # noqa: BLE001 - numba's private cache API moved: assume cold
             return False
         if not index:

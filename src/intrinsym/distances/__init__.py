@@ -26,6 +26,8 @@ __all__ = ["DistanceMatrix", "GeodesicSolver", "METHODS_3D", "intrinsic_distance
 DEFAULT_METHOD_3D = "fmm"
 #: the 3D methods: the solvers' own, and fast marching on a copy coarsened to the sample count (:mod:`.coarse`)
 METHODS_3D = METHODS + ("fmm-coarse",)
+#: the solver method a 3D method runs on the full mesh (its symmetrising; bridged parts are always full)
+_FULL_MESH = {"fmm-coarse": "fmm"}
 
 #: rows computed per call to a solver: small enough for a smooth progress bar
 ROW_CHUNK = 64
@@ -71,8 +73,7 @@ def make_solver(shape, samples, method: str | None = None, *, workers: int | Non
             from .coarse import coarse_mesh
 
             shape, samples = coarse_mesh(shape, samples) or (shape, samples)
-            m = "fmm"
-        return GeodesicSolver(shape, samples, m, workers=workers)
+        return GeodesicSolver(shape, samples, _FULL_MESH.get(m, m), workers=workers)
     raise InputError(f"no distance for shapes of kind {shape.kind!r}")
 
 
@@ -172,7 +173,7 @@ def intrinsic_distances(shape, samples, *, method: str | None = None, workers: i
                 logger.warning("--method %s does not apply to a voxelised volume: its inner distance is used",
                                method)
             name = "volume"
-        how = SYMMETRISE.get("fmm" if name == "fmm-coarse" else name, "min")
+        how = SYMMETRISE.get(_FULL_MESH.get(name, name), "min")
     else:
         if prepare:
             raise InputError("pre-processing options apply to meshes; 2D regions are always one region")
@@ -211,7 +212,7 @@ def _solved(shape, samples, name, how, prep, workers):
         check_memory(len(nodes), 2, "the distance matrix")  # samples and bridge ends
         logger.info("%d bridges: %d extra distance sources", len(prep.bridges), len(nodes) - n)
         # bridged parts are marched at full resolution (their ends are exact points of the mesh)
-        solver = GeodesicSolver(prep.mesh, nodes, "fmm" if name == "fmm-coarse" else name, workers=workers)
+        solver = GeodesicSolver(prep.mesh, nodes, _FULL_MESH.get(name, name), workers=workers)
         D_all = _symmetric(_compute(solver, len(nodes), name), how)
         D = bridged_distances(D_all, n, ends, prep.bridges.length)
     else:

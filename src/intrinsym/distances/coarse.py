@@ -85,6 +85,7 @@ def coarse_mesh(mesh, samples, per_sample: float = VERTICES_PER_SAMPLE):
     Returns ``(Surface, Samples)``: the samples' faces and barycentric coordinates are those on the copy.
     """
     import fast_simplification
+    from trimesh.triangles import points_to_barycentric
 
     from ..sampling import Samples
 
@@ -114,8 +115,6 @@ def coarse_mesh(mesh, samples, per_sample: float = VERTICES_PER_SAMPLE):
         logger.info("fmm-coarse: the simplified mesh is not used (%s); marching on the full mesh", why)
         return None
     tri = Vc[Fc[face]]
-    from trimesh.triangles import points_to_barycentric
-
     bary = np.clip(points_to_barycentric(tri, P), _INSIDE, 1.0)
     bary /= bary.sum(axis=1, keepdims=True)
     logger.info("fmm-coarse: marching on %d vertices instead of %d", len(Vc), len(V))
