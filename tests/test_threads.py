@@ -54,7 +54,7 @@ def test_numba_num_threads_sets_the_default_and_using_threads_overrides_it(monke
     assert default_threads() >= 1
 
 
-@pytest.mark.parametrize("threads", [1, 2, 3])
+@pytest.mark.parametrize("threads", [2, 3])  # against one thread
 def test_the_kernels_give_the_same_bits_on_any_number_of_threads(threads):
     from intrinsym.distances.fmm import corner_incidence, fmm_distance_rows, free_vertices
     from intrinsym.scales.emd import emd_hat_matrix
