@@ -30,6 +30,7 @@ _LAZY = {
     "load_region2d": "shapes", "load_shape": "shapes",
     "transfer": "outputs", "read_result": "outputs", "write_result": "outputs",
     "segment": "segmentation.segment", "Segmentation": "segmentation.segment",
+    "detect_many": "batch", "BatchError": "batch",
     "detect": "pipeline", "detect_on_distances": "pipeline", "resolve_parameters": "pipeline", "DetectionResult": "results",
 }
 
@@ -46,6 +47,7 @@ def __dir__():
     return sorted(set(globals()) | set(_LAZY))
 
 __all__ = [
+    "BatchError",
     "DetectionResult",
     "DistanceMatrix",
     "InputError",
@@ -57,6 +59,7 @@ __all__ = [
     "Segmentation",
     "__version__",
     "detect",
+    "detect_many",
     "detect_on_distances",
     "intrinsic_distances",
     "load_mesh",

@@ -56,8 +56,14 @@ def _overwrite_option(p: argparse.ArgumentParser, what: str) -> None:
     p.add_argument("--overwrite", action="store_true", help=f"replace {what} (otherwise an error)")
 
 
-def _detection_options(p: argparse.ArgumentParser) -> None:
-    _overwrite_option(p, "the result in an output folder that already holds files")
+def _detection_options(p: argparse.ArgumentParser, *, batch: bool = False) -> None:
+    """The options of a detection; ``batch``: of every shape of a batch (``--workers`` is then Dask's)."""
+    if batch:
+        p.add_argument("--overwrite", action="store_true",
+                       help="redo every shape (otherwise shapes complete from an earlier run with the same "
+                            "settings are skipped)")
+    else:
+        _overwrite_option(p, "the result in an output folder that already holds files")
     p.add_argument("--samples", "-n", type=_positive_int, default=None, metavar="N",
                    help="samples (default 500 for 2D, 3000 for 3D, as in the paper)")
     p.add_argument("--seed", type=_positive_int, default=0, help="random seed (default 0)")
@@ -71,7 +77,7 @@ def _detection_options(p: argparse.ArgumentParser) -> None:
                  else dict(type=convert.get(q.type), choices=q.choices or None))
         # a flag not given leaves the default (or the --paper value) in place
         g.add_argument(q.flag, dest=name, default=argparse.SUPPRESS, help=_flag_help(name), **takes)
-    _distance_options(p)
+    _distance_options(p, cores=not batch)
     p.add_argument("--figures", action="store_true",
                    help="also write DIR/figures/: a PNG per scale, an overview strip, the pairs and some "
                         "profiles (needs: pip install 'intrinsym[render]')")
@@ -87,12 +93,13 @@ def _up_option(p: argparse.ArgumentParser) -> None:
                         "Princeton benchmark; y for SCAPE or FAUST)")
 
 
-def _distance_options(p: argparse.ArgumentParser) -> None:
+def _distance_options(p: argparse.ArgumentParser, cores: bool = True) -> None:
     p.add_argument("--method", choices=("auto", "fmm", "fmm-coarse", "exact", "heat"), default="auto",
                    help="3D geodesic method (default auto = fmm; fmm-coarse = fmm on a copy simplified to 5 "
                         "vertices per sample; exact = MMP, the paper's)")
-    p.add_argument("--workers", type=_positive_int, default=None, metavar="W",
-                   help="cores to use (default: all)")
+    if cores:
+        p.add_argument("--workers", type=_positive_int, default=None, metavar="W",
+                       help="cores to use (default: all)")
     p.add_argument("--no-cache", action="store_true", help="neither read nor write the distance cache")
     _prepare_flags(p)
 
@@ -117,9 +124,14 @@ def _prepare_flags(p: argparse.ArgumentParser) -> None:
 _PREPARE_FLAGS = ("repair", "fuse", "fuse_tolerance", "voxelize", "max_parts", "voxel_resolution")
 
 
-def _prepare_options(args, shape) -> dict | None:
+def _prepare_given(args) -> dict | None:
     """The pre-processing flags given; None when none was (so 2D inputs accept the defaults)."""
-    given = {k: getattr(args, k) for k in _PREPARE_FLAGS if getattr(args, k, None) is not None}
+    return {k: getattr(args, k) for k in _PREPARE_FLAGS if getattr(args, k, None) is not None} or None
+
+
+def _prepare_options(args, shape) -> dict | None:
+    """:func:`_prepare_given`, refused on a 2D region."""
+    given = _prepare_given(args)
     if given and shape.kind != "mesh":
         flags = ", ".join("--" + k.replace("_", "-") for k in given)
         raise InputError(f"{flags} apply to meshes; this is a 2D region")
@@ -150,7 +162,19 @@ def _run_detection(shape, args, folder: Path) -> int:
 
 def _detected(shape, args):
     """The detection the options ask for (checked first)."""
-    from .pipeline import PAPER, detect
+    from .pipeline import detect
+
+    params = _parameters_of(args)
+    if args.method != "auto" and shape.kind != "mesh":
+        raise InputError(f"--method {args.method} applies to meshes; this is a 2D region")
+    _compile_first(shape.kind, args)
+    return detect(shape, n_samples=args.samples, rng=args.seed, distance_method=args.method,
+                  workers=args.workers, cache=not args.no_cache, prepare=_prepare_options(args, shape), **params)
+
+
+def _parameters_of(args) -> dict:
+    """The detection parameters the options give (seed and pictures checked first)."""
+    from .parameters import PAPER
 
     _check_seed(args.seed)
     if args.figures or args.report:
@@ -158,11 +182,7 @@ def _detected(shape, args):
     # every value of the paper's reading (not only those with a flag), then the flags given
     params = dict(PAPER) if args.paper else {}
     params.update({name: getattr(args, name) for name in _FLAG_PARAMETERS if hasattr(args, name)})
-    if args.method != "auto" and shape.kind != "mesh":
-        raise InputError(f"--method {args.method} applies to meshes; this is a 2D region")
-    _compile_first(shape.kind, args)
-    return detect(shape, n_samples=args.samples, rng=args.seed, distance_method=args.method,
-                  workers=args.workers, cache=not args.no_cache, prepare=_prepare_options(args, shape), **params)
+    return params
 
 
 def _write(shape, args, folder: Path, result, *, segmentation=None, say: bool = True) -> None:
@@ -310,6 +330,30 @@ def build_parser() -> argparse.ArgumentParser:
     _detection_options(seg)
     _largest_blob_option(seg)
 
+    b = sub.add_parser(
+        "batch", parents=[common],
+        help="detect on a collection of shapes, one Dask task per shape: DIR/<name>/, DIR/summary.csv, index.html",
+        description="Run the detector on every shape INPUTS name, one task per shape on a Dask LocalCluster of "
+                    "this machine or on an existing scheduler (--scheduler), and write DIR/<name>/ for each (as "
+                    "detect writes it), DIR/summary.csv, DIR/summary.json and DIR/index.html. A failing shape is "
+                    "recorded and the rest go on; a rerun skips the shapes complete with the same settings. Mesh "
+                    "options (--method, pre-processing) leave 2D shapes alone. Exit status 3: some shapes failed. "
+                    "Needs: pip install 'intrinsym[dask]'.",
+    )
+    b.add_argument("inputs", nargs="+", metavar="INPUTS",
+                   help="shape files, folders (every shape file under them), globs ('data/**/*.off') or text "
+                        "files (.txt, .lst) listing paths, one per line")
+    b.add_argument("--out", "-o", required=True, metavar="DIR", help="output folder (made if missing)")
+    b.add_argument("--scheduler", default=None, metavar="ADDRESS",
+                   help="an existing Dask scheduler (tcp://host:8786); default: a LocalCluster of this machine")
+    b.add_argument("--workers", type=_positive_int, default=None, metavar="N",
+                   help="local cluster: worker processes of one thread each (default: the cores, at most one "
+                        "per shape); each detection uses the cores divided among them")
+    b.add_argument("--dashboard", default=":8787", metavar="ADDRESS",
+                   help="local cluster: the dashboard's address (default :8787; :0 any free port; none: off)")
+    _detection_options(b, batch=True)
+    _largest_blob_option(b)
+
     demo = sub.add_parser(
         "demo", parents=[common],
         help="run the pipeline on a built-in shape (three figures on a base)",
@@ -455,6 +499,57 @@ def _cmd_segment(args) -> int:
     return 0
 
 
+def _cmd_batch(args) -> int:
+    from .batch import BatchSettings, expand_inputs, plan_items, run_batch
+
+    if args.workers is not None and args.workers < 1:
+        raise InputError(f"--workers must be at least 1, got {args.workers}")
+    if args.scheduler is not None and args.workers is not None:
+        raise InputError("--workers sizes a local cluster; an existing scheduler (--scheduler) has its own workers")
+    folder = Path(args.out)
+    if folder.exists() and not folder.is_dir():
+        raise InputError(f"--out {args.out!r} exists and is not a folder")
+    parent = folder.parent if str(folder.parent) else Path(".")
+    if not parent.is_dir():
+        raise InputError(f"output folder's parent {str(parent)!r} does not exist")
+    if not os.access(folder if folder.exists() else parent, os.W_OK):
+        raise InputError(f"output folder {args.out!r} is not writable")
+    if args.report:
+        args.figures = True  # the index shows each shape's overview picture
+    settings = BatchSettings(n_samples=args.samples, seed=args.seed, parameters=_parameters_of(args),
+                             distance_method=args.method, cache=not args.no_cache, prepare=_prepare_given(args),
+                             largest_blob=args.largest_blob, figures=args.figures, report=args.report, up=args.up)
+    items = plan_items(expand_inputs(args.inputs))
+    args.left = f"the shapes finished in {folder} are complete; run it again for the rest"
+    dashboard = None if args.dashboard.lower() == "none" else args.dashboard
+    run = run_batch(items, folder, settings, scheduler=args.scheduler, workers=args.workers,
+                    overwrite=args.overwrite, dashboard=dashboard,
+                    say=(lambda line: None) if args.quiet else
+                        (lambda line: print(f"intrinsym: {line}", file=sys.stderr, flush=True)))
+    if not args.quiet:
+        print(batch_summary(run, folder))
+    return 3 if run.count("error") else 0
+
+
+def batch_summary(run, folder) -> str:
+    """The table printed at the end of a batch: a line per shape (errors only beyond 40 shapes), then the counts."""
+    if not run.cluster:
+        return f"nothing to do: all {len(run.records)} shapes in {folder} are complete (--overwrite redoes them)"
+    shown = [r for r in run.records if len(run.records) <= 40 or r.status == "error"]
+    width = max([len(r.name) for r in shown] + [5])
+    lines = [f"{'shape':<{width}}  status       scales  symmetries  time"] if shown else []
+    for r in shown:
+        what = (f"{r.scales:>6}  {r.symmetries:>10}  {r.timings.get('total', r.seconds):.1f} s"
+                if r.status in ("ok", "skipped") else r.error)
+        lines.append(f"{r.name:<{width}}  {r.status:<11}  {what}")
+    done = run.count("ok")
+    rate = f" ({60 * done / run.seconds:.1f} shapes/min)" if done and run.seconds > 0 else ""
+    counts = ", ".join(f"{run.count(s)} {s}" for s in ("ok", "error", "skipped", "interrupted") if run.count(s))
+    lines.append(f"{len(run.records)} shapes: {counts} in {run.seconds:.1f} s{rate}")
+    lines.append(f"wrote {folder}/<shape>/, {folder / 'summary.csv'}, summary.json, index.html")
+    return "\n".join(lines)
+
+
 def _cmd_demo(args) -> int:
     from .shapes.generate import figures_on_base
 
@@ -567,7 +662,7 @@ def _interrupted(exc: KeyboardInterrupt, args) -> int:
     """The one line an interrupted run ends with: what it leaves behind (outputs are atomic)."""
     term = isinstance(exc, _Terminated)
     written = getattr(args, "written", None)
-    left = f"{written} is complete" if written is not None else "no output written"
+    left = getattr(args, "left", None) or (f"{written} is complete" if written is not None else "no output written")
     print(f"intrinsym: {'terminated (SIGTERM)' if term else 'interrupted'}; {left}", file=sys.stderr)
     return 143 if term else 130
 
@@ -583,7 +678,7 @@ def _main(argv, run: dict) -> int:
     if args.command is None:
         parser.print_help(sys.stderr)
         return 2
-    handler = {"demo": _cmd_demo, "detect": _cmd_detect, "distances": _cmd_distances,
+    handler = {"batch": _cmd_batch, "demo": _cmd_demo, "detect": _cmd_detect, "distances": _cmd_distances,
                "info": _cmd_info, "render": _cmd_render, "segment": _cmd_segment,
                "warmup": _cmd_warmup}[args.command]
     from .warmup import finish_ahead
