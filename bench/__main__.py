@@ -34,6 +34,7 @@ SECTIONS = [
     ("coarse", "Distances on a coarser mesh: fast marching at the samples' resolution"),
     ("speed", "Speed"),
     ("processes", "Speed as a user times it: whole processes"),
+    ("batch", "Collections on Dask: throughput against a loop of processes"),
     ("scenes", "Quality on generated scenes"),
     ("features", "Against ground truth: symmetric feature points"),
     ("kids", "Against ground truth: the KIDS dense symmetry map"),

@@ -13,7 +13,9 @@ BAD_INPUT_TESTS = ("test_bad_input_is_one_line_status_2_no_output", "test_bad_op
                    "test_unknown_shape_kind",
                    "test_a_crash_of_the_exact_geodesic_code_is_a_one_line_error", "test_bad_mesh_preprocessing",
                    "test_bad_prepare_options", "test_bad_transfer", "test_bad_warmup_options",
-                   "test_bad_segment_options", "test_bad_distances_to_detect_on_distances")
+                   "test_bad_segment_options", "test_bad_distances_to_detect_on_distances",
+                   "test_batch_bad_options_one_line", "test_batch_bad_inputs_one_line",
+                   "test_detect_many_checks_its_arguments_before_any_task")
 
 
 def test_every_bad_input_row_has_its_test_and_back():
@@ -23,7 +25,7 @@ def test_every_bad_input_row_has_its_test_and_back():
     listed = {node for _, node in rows}
     assert len(listed) == len(rows)  # no test twice
     collected = subprocess.run([sys.executable, "-m", "pytest", "--collect-only", "-q", "-p", "no:cacheprovider",
-                                "tests/test_cli.py", "tests/test_detect.py", "tests/test_prepare.py", "tests/test_maps.py"], cwd=ROOT, capture_output=True,
+                                "tests/test_cli.py", "tests/test_detect.py", "tests/test_prepare.py", "tests/test_maps.py", "tests/test_batch.py"], cwd=ROOT, capture_output=True,
                                text=True, check=True).stdout.splitlines()
     nodes = {c.removeprefix("tests/") for c in collected if "::" in c}
     assert listed <= nodes, sorted(listed - nodes)

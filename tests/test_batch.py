@@ -17,8 +17,8 @@ import pytest
 distributed = pytest.importorskip("distributed")
 
 from intrinsym import BatchError, InputError, detect_many  # noqa: E402
-from intrinsym.batch import (BatchRun, BatchSettings, Item, ShapeRecord, _Cluster, expand_inputs,  # noqa: E402
-                             plan_items, task_error)
+from intrinsym.batch import BatchRun, BatchSettings, Item, ShapeRecord, expand_inputs, plan_items, task_error  # noqa: E402
+from intrinsym.batch.driver import _Cluster  # noqa: E402
 from intrinsym.cli import main  # noqa: E402
 from intrinsym.outputs.summary import write_summary  # noqa: E402
 from intrinsym.pipeline import detect  # noqa: E402
@@ -268,11 +268,11 @@ def test_detect_many_errors(shapes, references, client, tmp_path):
 
 
 @pytest.mark.parametrize("kwargs, message", [
-    (dict(errors="ignore"), "errors must be 'raise' or 'return'"),
-    (dict(rng=np.random.default_rng(0)), "rng must be an integer seed"),
-    (dict(n_samples=0), "n_samples must be a positive integer"),
-    (dict(eps_d=-1.0), "eps_d must be a positive number"),
-    (dict(no_such_parameter=1), "unknown parameter(s) no_such_parameter"),
+    pytest.param(dict(errors="ignore"), "errors must be 'raise' or 'return'", id="errors"),
+    pytest.param(dict(rng=np.random.default_rng(0)), "rng must be an integer seed", id="rng not a seed"),
+    pytest.param(dict(n_samples=0), "n_samples must be a positive integer", id="n_samples 0"),
+    pytest.param(dict(eps_d=-1.0), "eps_d must be a positive number", id="bad parameter"),
+    pytest.param(dict(no_such_parameter=1), "unknown parameter(s) no_such_parameter", id="unknown parameter"),
 ])
 def test_detect_many_checks_its_arguments_before_any_task(shapes, kwargs, message):
     # no client: an error here comes before a cluster would start
@@ -294,6 +294,12 @@ def test_inputs_folders_globs_and_lists(tmp_path):
     assert [i.name for i in plan_items(got)] == ["y", "a-x", "x-json", "x-off", "missing"]
     with pytest.raises(InputError, match="no file matches"):
         expand_inputs([str(tmp_path / "*.nothing")])
+    # the output folder inside an input folder: its result.json and summary.csv are no inputs
+    (tmp_path / "a" / "runs" / "x").mkdir(parents=True)
+    (tmp_path / "a" / "runs" / "x" / "result.json").write_text("{}")
+    (tmp_path / "a" / "runs" / "summary.csv").write_text("")
+    assert expand_inputs([tmp_path / "a"], exclude=tmp_path / "a" / "runs") == [tmp_path / "a" / "b" / "y.png",
+                                                                                 tmp_path / "a" / "x.off"]
     (tmp_path / "none").mkdir()
     with pytest.raises(InputError, match="a folder with no shape file"):
         expand_inputs([tmp_path / "none"])
@@ -345,11 +351,41 @@ def test_without_dask_a_clear_error(monkeypatch):
         _Cluster()
 
 
+def test_a_shape_too_large_for_its_worker_is_refused_with_the_numbers(shapes, references, tmp_path, capsys):
+    out = tmp_path / "out"
+    # 5,000 samples need about 0.5 + 3 x 0.2 GB: more than 90% of a 1 GB worker
+    code = main(["batch", str(shapes[0]), "--out", str(out), "-n", "5000", "--workers", "1", "--memory-limit", "1GB",
+                 "--dashboard", "none", "-q"])
+    capsys.readouterr()
+    assert code == 3
+    row = json.loads((out / "summary.json").read_text())["shapes"][0]
+    assert row["status"] == "error" and row["error"] == (
+        "detection with 5000 samples needs about 1.1 GB of memory (3 n x n matrices), 0.9 GB are available "
+        "(90% of this Dask worker's memory limit); use fewer samples")
+
+
+def test_memory_cap_bounds_what_is_available():
+    from intrinsym._resources import available_bytes, check_memory, memory_cap
+
+    with memory_cap(1e9, "a test's limit"):
+        assert available_bytes() <= 1e9
+        check_memory(1000, 3, "detection")  # 0.5 + 0.024 GB fit
+        with pytest.raises(InputError, match=r"needs about 1\.1 GB .* 1\.0 GB are available \(a test's limit\)"):
+            check_memory(5000, 3, "detection")
+    check_memory(5000, 3, "detection")  # the cap is gone after the block (these machines have 24 GB)
+
+
 @pytest.mark.parametrize("extra, message", [
-    (["--workers", "2", "--scheduler", "tcp://127.0.0.1:1"], "--workers sizes a local cluster"),
-    (["--scheduler", "tcp://127.0.0.1:1"], "--scheduler tcp://127.0.0.1:1: cannot connect"),
-    (["--eps-d", "-1"], "eps_d must be a positive number"),
-    (["--seed", "-1"], "--seed must be non-negative"),
+    pytest.param(["--workers", "2", "--scheduler", "tcp://127.0.0.1:1"],
+                 "--workers and --memory-limit size a local cluster", id="workers with a scheduler"),
+    pytest.param(["--memory-limit", "4GB", "--scheduler", "tcp://127.0.0.1:1"],
+                 "--workers and --memory-limit size a local", id="memory limit with a scheduler"),
+    pytest.param(["--memory-limit", "lots"], "--memory-limit must be a size such as 4GB", id="memory limit text"),
+    pytest.param(["--memory-limit=-1GB"], "--memory-limit must be a size such as 4GB", id="memory limit negative"),
+    pytest.param(["--scheduler", "tcp://127.0.0.1:1"], "--scheduler tcp://127.0.0.1:1: cannot connect",
+                 id="no scheduler there"),
+    pytest.param(["--eps-d", "-1"], "eps_d must be a positive number", id="bad parameter"),
+    pytest.param(["--seed", "-1"], "--seed must be non-negative", id="negative seed"),
 ])
 def test_batch_bad_options_one_line(shapes, tmp_path, capsys, extra, message):
     code = main(["batch", str(shapes[0]), "--out", str(tmp_path / "out"), *extra])
@@ -358,16 +394,25 @@ def test_batch_bad_options_one_line(shapes, tmp_path, capsys, extra, message):
     assert not (tmp_path / "out" / "summary.json").exists()
 
 
-def test_batch_bad_inputs_one_line(shapes, tmp_path, capsys):
+@pytest.mark.parametrize("argv, message", [
+    pytest.param(["{shape}", "--out", "{tmp}/file"], "exists and is not a folder", id="out is a file"),
+    pytest.param(["{tmp}/*.nothing", "--out", "{tmp}/o"], "no file matches", id="glob matches nothing"),
+    pytest.param(["{tmp}/empty", "--out", "{tmp}/o"], "a folder with no shape file", id="folder without shapes"),
+    pytest.param(["{tmp}/empty.lst", "--out", "{tmp}/o"], "the list names no file", id="empty list"),
+    pytest.param(["{tmp}/o", "--out", "{tmp}/o"], "every input lies in the output folder", id="inputs only in out"),
+    pytest.param(["{shape}", "--out", "{tmp}/no/o"], "parent", id="out's parent missing"),
+    pytest.param(["{shape}", "--out", "{tmp}/o", "--workers", "0"], "--workers must be at least 1", id="workers 0"),
+])
+def test_batch_bad_inputs_one_line(shapes, tmp_path, capsys, argv, message):
     (tmp_path / "file").write_text("")
-    for argv, message in [([str(shapes[0]), "--out", str(tmp_path / "file")], "exists and is not a folder"),
-                          ([str(tmp_path / "*.nothing"), "--out", str(tmp_path / "o")], "no file matches"),
-                          ([str(shapes[0]), "--out", str(tmp_path / "no" / "o")], "parent"),
-                          ([str(shapes[0]), "--out", str(tmp_path / "o"), "--workers", "0"],
-                           "--workers must be at least 1")]:
-        code = main(["batch", *argv])
-        out, err = capsys.readouterr()
-        assert code == 2 and err.count("\n") == 1 and message in err, err
+    (tmp_path / "empty").mkdir()
+    (tmp_path / "empty.lst").write_text("# nothing\n")
+    (tmp_path / "o" / "x").mkdir(parents=True)
+    (tmp_path / "o" / "x" / "result.json").write_text("{}")
+    code = main(["batch", *(a.format(shape=shapes[0], tmp=tmp_path) for a in argv)])
+    out, err = capsys.readouterr()
+    assert code == 2 and err.count("\n") == 1 and message in err, err
+    assert not (tmp_path / "o" / "summary.json").exists()
 
 
 def test_settings_are_checked_before_running():

@@ -30,6 +30,15 @@ def test_the_readmes_python_section_runs_as_written(tmp_path, monkeypatch):
     seg = ns["seg"]
     assert seg.n_segments == 6 and set(np.unique(seg.labels)) == set(range(6))
     assert seg.levels.shape[1] == len(seg.labels) and (seg.levels >= 0).all()
+    # the collection: results in the order of the inputs, folders written as `intrinsym batch` writes them
+    from intrinsym.shapes import load_shape
+
+    results = ns["results"]
+    assert [r.shape["source"] for r in results] == [str(tmp_path / "figures2.json"), str(tmp_path / "figures3.json")]
+    again = intrinsym.detect(load_shape("figures3.json"), n_samples=200, rng=0)
+    assert [sc.pairs.tolist() for sc in results[1].scales] == [sc.pairs.tolist() for sc in again.scales]
+    assert [f.name for f in ns["folders"]] == ["figures2", "figures3"]
+    assert all((f / "result.json").is_file() and (f / "batch.json").is_file() for f in ns["folders"])
 
 
 def test_the_detector_and_its_result_are_at_the_top_level():

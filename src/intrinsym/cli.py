@@ -1,7 +1,8 @@
 """The ``intrinsym`` command line.
 
 Exit status: 0 success, 2 bad input or usage (one line on stderr, no
-traceback, no output file), 1 internal error, 130 interrupted.
+traceback, no output file), 1 internal error, 3 a batch that completed with
+failed shapes (each recorded in its summary), 130 interrupted.
 """
 
 from __future__ import annotations
@@ -349,6 +350,9 @@ def build_parser() -> argparse.ArgumentParser:
     b.add_argument("--workers", type=_positive_int, default=None, metavar="N",
                    help="local cluster: worker processes of one thread each (default: the cores, at most one "
                         "per shape); each detection uses the cores divided among them")
+    b.add_argument("--memory-limit", default="auto", metavar="BYTES",
+                   help="local cluster: memory per worker (default auto: the machine's shared among them; e.g. "
+                        "4GB); a shape that would need more is refused with the numbers")
     b.add_argument("--dashboard", default=":8787", metavar="ADDRESS",
                    help="local cluster: the dashboard's address (default :8787; :0 any free port; none: off)")
     _detection_options(b, batch=True)
@@ -501,11 +505,15 @@ def _cmd_segment(args) -> int:
 
 def _cmd_batch(args) -> int:
     from .batch import BatchSettings, expand_inputs, plan_items, run_batch
+    from .outputs.summary import summary_text
 
     if args.workers is not None and args.workers < 1:
         raise InputError(f"--workers must be at least 1, got {args.workers}")
-    if args.scheduler is not None and args.workers is not None:
-        raise InputError("--workers sizes a local cluster; an existing scheduler (--scheduler) has its own workers")
+    if args.scheduler is not None and (args.workers is not None or args.memory_limit != "auto"):
+        raise InputError("--workers and --memory-limit size a local cluster; an existing scheduler (--scheduler) "
+                         "has its own workers")
+    if args.memory_limit != "auto":
+        _check_bytes(args.memory_limit)
     folder = Path(args.out)
     if folder.exists() and not folder.is_dir():
         raise InputError(f"--out {args.out!r} exists and is not a folder")
@@ -519,35 +527,31 @@ def _cmd_batch(args) -> int:
     settings = BatchSettings(n_samples=args.samples, seed=args.seed, parameters=_parameters_of(args),
                              distance_method=args.method, cache=not args.no_cache, prepare=_prepare_given(args),
                              largest_blob=args.largest_blob, figures=args.figures, report=args.report, up=args.up)
-    items = plan_items(expand_inputs(args.inputs))
+    items = plan_items(expand_inputs(args.inputs, exclude=folder))
+    if not items:
+        raise InputError(f"no shape to run: every input lies in the output folder {args.out!r}")
     args.left = f"the shapes finished in {folder} are complete; run it again for the rest"
     dashboard = None if args.dashboard.lower() == "none" else args.dashboard
     run = run_batch(items, folder, settings, scheduler=args.scheduler, workers=args.workers,
-                    overwrite=args.overwrite, dashboard=dashboard,
+                    overwrite=args.overwrite, dashboard=dashboard, memory_limit=args.memory_limit,
                     say=(lambda line: None) if args.quiet else
                         (lambda line: print(f"intrinsym: {line}", file=sys.stderr, flush=True)))
     if not args.quiet:
-        print(batch_summary(run, folder))
+        print(summary_text(run, folder))
     return 3 if run.count("error") else 0
 
 
-def batch_summary(run, folder) -> str:
-    """The table printed at the end of a batch: a line per shape (errors only beyond 40 shapes), then the counts."""
-    if not run.cluster:
-        return f"nothing to do: all {len(run.records)} shapes in {folder} are complete (--overwrite redoes them)"
-    shown = [r for r in run.records if len(run.records) <= 40 or r.status == "error"]
-    width = max([len(r.name) for r in shown] + [5])
-    lines = [f"{'shape':<{width}}  status       scales  symmetries  time"] if shown else []
-    for r in shown:
-        what = (f"{r.scales:>6}  {r.symmetries:>10}  {r.timings.get('total', r.seconds):.1f} s"
-                if r.status in ("ok", "skipped") else r.error)
-        lines.append(f"{r.name:<{width}}  {r.status:<11}  {what}")
-    done = run.count("ok")
-    rate = f" ({60 * done / run.seconds:.1f} shapes/min)" if done and run.seconds > 0 else ""
-    counts = ", ".join(f"{run.count(s)} {s}" for s in ("ok", "error", "skipped", "interrupted") if run.count(s))
-    lines.append(f"{len(run.records)} shapes: {counts} in {run.seconds:.1f} s{rate}")
-    lines.append(f"wrote {folder}/<shape>/, {folder / 'summary.csv'}, summary.json, index.html")
-    return "\n".join(lines)
+def _check_bytes(text: str) -> None:
+    try:
+        from dask.utils import parse_bytes
+    except ImportError:
+        return  # the batch then says Dask is missing
+    try:
+        ok = parse_bytes(text) > 0
+    except (ValueError, TypeError):
+        ok = False
+    if not ok:
+        raise InputError(f"--memory-limit must be a size such as 4GB or 500MB (or auto), got {text!r}")
 
 
 def _cmd_demo(args) -> int:

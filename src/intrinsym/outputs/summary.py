@@ -1,4 +1,5 @@
-"""A batch's summary: ``summary.csv``, ``summary.json`` and ``index.html`` beside the shapes' folders.
+"""A batch's summary: ``summary.csv``, ``summary.json`` and ``index.html`` beside the shapes' folders, and
+the table printed at its end.
 
 One row per input (shape, status, scales, symmetries, the time of every stage, the error); the
 index links each shape's report (or its result.json) with its overview picture when the batch drew
@@ -15,6 +16,7 @@ import os
 from dataclasses import asdict
 from pathlib import Path
 
+STATUSES = ("ok", "error", "skipped", "interrupted")
 #: the stages in their pipeline order (a result's ``timings_s`` keys); others follow, sorted
 STAGES = ("distances", "voting", "ssm", "scm", "maps", "compact", "enhance", "total")
 
@@ -58,7 +60,7 @@ def write_summary(run, out) -> list[Path]:
         writer = csv.DictWriter(buf, fieldnames=list(rows[0]))
         writer.writeheader()
         writer.writerows(rows)
-    counts = {s: run.count(s) for s in ("ok", "error", "skipped", "interrupted")}
+    counts = {s: run.count(s) for s in STATUSES}
     doc = {"format": "intrinsym/batch@1", "seconds": run.seconds, "cluster": run.cluster, "counts": counts,
            "shapes": [{**asdict(r), "notes": list(r.notes)} for r in run.records]}
     written = [out / "summary.csv", out / "summary.json", out / "index.html"]
@@ -74,9 +76,9 @@ def index_html(run, out: Path) -> str:
     cells = []
     for r in run.records:
         folder = out / r.name
-        overview = folder / "figures" / "overview.png"
         target = next((f"{r.name}/{n}" for n in ("report.html", "result.json") if (folder / n).is_file()), None)
-        picture = f'<img src="{e(r.name)}/figures/overview.png" alt="overview of {e(r.name)}">' if overview.is_file() else ""
+        picture = (f'<img src="{e(r.name)}/figures/overview.png" alt="overview of {e(r.name)}">'
+                   if (folder / "figures" / "overview.png").is_file() else "")
         name = f'<a href="{e(target)}">{e(r.name)}</a>' if target else e(r.name)
         what = e(r.error) if r.status == "error" else (f"{r.scales} scales, {r.symmetries} symmetries"
                                                        if r.status in ("ok", "skipped") else "")
@@ -84,7 +86,7 @@ def index_html(run, out: Path) -> str:
         cells.append(f'<tr class="{e(r.status)}"><td>{name}<br><small>{e(r.input)}</small></td>'
                      f"<td>{e(r.status)}</td><td>{what}</td>"
                      f"<td>{'' if total is None else f'{total:.1f} s'}</td><td>{picture}</td></tr>")
-    counts = ", ".join(f"{run.count(s)} {s}" for s in ("ok", "error", "skipped", "interrupted") if run.count(s))
+    counts = ", ".join(f"{run.count(s)} {s}" for s in STATUSES if run.count(s))
     return f"""<!DOCTYPE html>
 <html lang="en"><head><meta charset="utf-8"><title>intrinsym batch: {len(run.records)} shapes</title>
 <style>
@@ -100,3 +102,22 @@ Rows: <a href="summary.csv">summary.csv</a>, <a href="summary.json">summary.json
 {chr(10).join(cells)}
 </table></body></html>
 """
+
+
+def summary_text(run, folder) -> str:
+    """The table printed at the end of a batch: a line per shape (errors only beyond 40 shapes), then the counts."""
+    if not run.cluster:
+        return f"nothing to do: all {len(run.records)} shapes in {folder} are complete (--overwrite redoes them)"
+    shown = [r for r in run.records if len(run.records) <= 40 or r.status == "error"]
+    width = max([len(r.name) for r in shown] + [5])
+    lines = [f"{'shape':<{width}}  status       scales  symmetries  time"] if shown else []
+    for r in shown:
+        what = (f"{r.scales:>6}  {r.symmetries:>10}  {r.timings.get('total', r.seconds):.1f} s"
+                if r.status in ("ok", "skipped") else r.error)
+        lines.append(f"{r.name:<{width}}  {r.status:<11}  {what}")
+    done = run.count("ok")
+    rate = f" ({60 * done / run.seconds:.1f} shapes/min)" if done and run.seconds > 0 else ""
+    counts = ", ".join(f"{run.count(s)} {s}" for s in STATUSES if run.count(s))
+    lines.append(f"{len(run.records)} shapes: {counts} in {run.seconds:.1f} s{rate}")
+    lines.append(f"wrote {folder}/<shape>/, {folder / 'summary.csv'}, summary.json, index.html")
+    return "\n".join(lines)
