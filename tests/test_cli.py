@@ -460,12 +460,12 @@ def test_killed_run_leaves_a_complete_result_or_none(tmp_path, sig):
 
 
 def test_interrupt_after_writing_says_the_result_is_complete(tmp_path, capsys, monkeypatch):
-    import intrinsym.cli as cli
+    import intrinsym.cli.commands as commands
 
     def ctrl_c(*a, **k):
         raise KeyboardInterrupt
 
-    monkeypatch.setattr(cli, "summary", ctrl_c)  # printed after the result is in place
+    monkeypatch.setattr(commands, "summary", ctrl_c)  # printed after the result is in place
     out = tmp_path / "out"
     assert main(["demo", "--out", str(out), "-n", "200", "--no-cache"]) == 130
     assert capsys.readouterr().err.endswith(f"intrinsym: interrupted; {out / 'result.json'} is complete\n")

@@ -144,21 +144,17 @@ def detect(shape, *, n_samples: int | None = None, rng=None, distance_method: st
         The compact scales (``scales``), the raw ones (``raw_scales``), the samples, the voting,
         the timings and the parameters used.
     """
-    from .distances import intrinsic_distances
+    from .distances import intrinsic_distances, prepared
     from .sampling import sample_shape
 
     p = resolve_parameters(shape.kind, **parameters)
     _check_parameters(p)
     gen = as_generator(rng)
-    n = n_samples if n_samples is not None else (3000 if shape.kind == "mesh" else 500)
+    n = n_samples if n_samples is not None else shape.default_samples
     check_memory(n, 3, "detection")
     timings = {}
     t0 = time.perf_counter()
-    if shape.kind == "mesh":
-        # refuse a mesh the pre-processing cannot use before sampling it
-        from .shapes.prepare import prepare_mesh
-
-        prepare = prepare_mesh(shape, **(prepare or {}))
+    prepare = prepared(shape, prepare)  # a mesh the pre-processing cannot use is refused before sampling
     samples = sample_shape(shape, n, rng=gen)
     dist = intrinsic_distances(shape, samples, method=distance_method, workers=workers, cache=cache,
                                prepare=prepare)

@@ -40,9 +40,10 @@ KINDS = ("region2d", "mesh")
 
 
 def _demo_shape(kind: str):
+    """The shape a kind's kernels are compiled on (``kind``: a name of :data:`KINDS`, as result.json's)."""
     from .shapes.generate import figures_on_base, figures_on_base_mesh
 
-    return figures_on_base(3) if kind == "region2d" else figures_on_base_mesh()
+    return {"region2d": lambda: figures_on_base(3), "mesh": figures_on_base_mesh}[kind]()
 
 
 def _stages(kind: str) -> None:

@@ -72,16 +72,18 @@ def _detect_shape(path: str, settings: BatchSettings, threads: int):
     """Load and detect one shape as ``intrinsym detect`` does; the shape and its result."""
     from .._resources import memory_cap
     from .._threads import using_threads
+    from ..distances import distance_options
     from ..pipeline import detect
     from ..shapes import load_shape
 
     shape = load_shape(path, largest_blob=settings.largest_blob)
-    mesh = shape.kind == "mesh"
+    offers = distance_options(shape)  # a mixed collection: mesh-only options leave the others alone
+    method = settings.distance_method if settings.distance_method in offers.methods else "auto"
     # refused with the numbers, not killed by the nanny half way
     with using_threads(threads), memory_cap(_worker_memory(), "90% of this Dask worker's memory limit"):
         result = detect(shape, n_samples=settings.n_samples, rng=settings.seed,
-                        distance_method=settings.distance_method if mesh else "auto", workers=threads,
-                        cache=settings.cache, prepare=settings.prepare if mesh else None, **settings.parameters)
+                        distance_method=method, workers=threads, cache=settings.cache,
+                        prepare=settings.prepare if offers.preprocessing else None, **settings.parameters)
     return shape, result
 
 

@@ -11,6 +11,7 @@ from __future__ import annotations
 
 import time
 from dataclasses import dataclass
+from functools import singledispatch
 
 import numpy as np
 
@@ -18,10 +19,12 @@ from .._log import logger, progress
 from .._threads import using_threads
 from .._resources import check_memory
 from ..errors import InputError
+from ..shapes import Mesh, Region2D
 from . import cache as _cache
 from .geodesic3d import METHODS, SYMMETRISE, GeodesicSolver
 
-__all__ = ["DistanceMatrix", "GeodesicSolver", "METHODS_3D", "intrinsic_distances", "make_solver"]
+__all__ = ["DistanceMatrix", "DistanceOptions", "GeodesicSolver", "METHODS_3D", "distance_options",
+           "intrinsic_distances", "make_solver", "prepared"]
 
 DEFAULT_METHOD_3D = "fmm"
 #: the 3D methods: the solvers' own, and fast marching on a copy coarsened to the sample count (:mod:`.coarse`)
@@ -59,22 +62,110 @@ class DistanceMatrix:
         self.matrix.setflags(write=False)
 
 
+def _no_distance(shape) -> InputError:
+    return InputError(f"no intrinsic distance for shapes of kind {getattr(shape, 'kind', type(shape).__name__)!r}")
+
+
+# Per kind of shape (its class; a point cloud registers its own): the options, the solver, the
+# pre-processing, the method.
+
+@dataclass(frozen=True)
+class DistanceOptions:
+    """What a kind of shape offers :func:`intrinsic_distances`: its methods (``method=``, besides
+    "auto"), whether it takes pre-processing (``prepare=``), and its name in messages."""
+
+    methods: tuple
+    preprocessing: bool
+    name: str
+
+
+@singledispatch
+def distance_options(shape) -> DistanceOptions:
+    """The :class:`DistanceOptions` of ``shape``'s kind."""
+    raise _no_distance(shape)
+
+
+@distance_options.register
+def _(shape: Region2D) -> DistanceOptions:
+    return DistanceOptions(methods=("inner",), preprocessing=False, name="2D region")
+
+
+@distance_options.register
+def _(shape: Mesh) -> DistanceOptions:
+    return DistanceOptions(methods=METHODS_3D, preprocessing=True, name="mesh")
+
+
+@singledispatch
 def make_solver(shape, samples, method: str | None = None, *, workers: int | None = None):
     """The distance solver for ``shape`` (precomputation done once); see ``rows``."""
-    if shape.kind == "region2d":
-        if method not in (None, "auto", "inner", "exact"):
-            raise InputError(f"2D regions use the exact inner distance; method {method!r} does not apply")
-        from .inner2d import InnerDistanceSolver
+    raise _no_distance(shape)
 
-        return InnerDistanceSolver(shape, samples.positions)
-    if shape.kind == "mesh":
-        m = DEFAULT_METHOD_3D if method in (None, "auto") else method
-        if m == "fmm-coarse":
-            from .coarse import coarse_mesh
 
-            shape, samples = coarse_mesh(shape, samples) or (shape, samples)
-        return GeodesicSolver(shape, samples, _FULL_MESH.get(m, m), workers=workers)
-    raise InputError(f"no distance for shapes of kind {shape.kind!r}")
+@make_solver.register
+def _(shape: Region2D, samples, method: str | None = None, *, workers: int | None = None):
+    if method not in (None, "auto", "inner", "exact"):
+        raise InputError(f"2D regions use the exact inner distance; method {method!r} does not apply")
+    from .inner2d import InnerDistanceSolver
+
+    return InnerDistanceSolver(shape, samples.positions)
+
+
+@make_solver.register
+def _(shape: Mesh, samples, method: str | None = None, *, workers: int | None = None):
+    m = DEFAULT_METHOD_3D if method in (None, "auto") else method
+    if m == "fmm-coarse":
+        from .coarse import coarse_mesh
+
+        shape, samples = coarse_mesh(shape, samples) or (shape, samples)
+    return GeodesicSolver(shape, samples, _FULL_MESH.get(m, m), workers=workers)
+
+
+@singledispatch
+def prepared(shape, prepare=None):
+    """What :func:`intrinsic_distances` runs on for ``prepare`` (options or a
+    :class:`~intrinsym.shapes.prepare.Preparation`): a mesh's pre-processing, checked (Sec. 7); None
+    for a region, which refuses pre-processing options."""
+    raise _no_distance(shape)
+
+
+@prepared.register
+def _(shape: Region2D, prepare=None):
+    if prepare:
+        raise InputError("pre-processing options apply to meshes; 2D regions are always one region")
+    return None
+
+
+@prepared.register
+def _(shape: Mesh, prepare=None):
+    from ..shapes.prepare import Preparation, prepare_mesh
+
+    prep = prepare if isinstance(prepare, Preparation) else prepare_mesh(shape, **(prepare or {}))
+    if prep.input_hash != shape.content_hash():
+        raise InputError("the preparation given was made of another mesh; call prepare_mesh(shape) on this one")
+    return prep
+
+
+@singledispatch
+def _method(shape, method, prep) -> tuple[str, str]:
+    """The method's name (the cache's and result's) and how its rows are symmetrised."""
+    raise _no_distance(shape)
+
+
+@_method.register
+def _(shape: Region2D, method, prep) -> tuple[str, str]:
+    return "inner", "min"
+
+
+@_method.register
+def _(shape: Mesh, method, prep) -> tuple[str, str]:
+    name = DEFAULT_METHOD_3D if method in (None, "auto") else method
+    if name not in METHODS_3D:
+        raise InputError(f"unknown 3D distance method {name!r}; expected one of {', '.join(METHODS_3D)}")
+    if prep.voxelize:
+        if method not in (None, "auto"):
+            logger.warning("--method %s does not apply to a voxelised volume: its inner distance is used", method)
+        name = "volume"
+    return name, SYMMETRISE.get(_FULL_MESH.get(name, name), "min")
 
 
 def _symmetric(rows: np.ndarray, how: str) -> np.ndarray:
@@ -157,27 +248,9 @@ def intrinsic_distances(shape, samples, *, method: str | None = None, workers: i
         repair of non-manifold vertices, fusing of close parts, voxelising),
         or a :class:`~intrinsym.shapes.prepare.Preparation` of ``shape`` already made.
     """
-    prep = None
     shape_hash = shape.content_hash()
-    if shape.kind == "mesh":
-        from ..shapes.prepare import Preparation, prepare_mesh
-
-        name = DEFAULT_METHOD_3D if method in (None, "auto") else method
-        if name not in METHODS_3D:
-            raise InputError(f"unknown 3D distance method {name!r}; expected one of {', '.join(METHODS_3D)}")
-        prep = prepare if isinstance(prepare, Preparation) else prepare_mesh(shape, **(prepare or {}))
-        if prep.input_hash != shape_hash:
-            raise InputError("the preparation given was made of another mesh; call prepare_mesh(shape) on this one")
-        if prep.voxelize:
-            if method not in (None, "auto"):
-                logger.warning("--method %s does not apply to a voxelised volume: its inner distance is used",
-                               method)
-            name = "volume"
-        how = SYMMETRISE.get(_FULL_MESH.get(name, name), "min")
-    else:
-        if prepare:
-            raise InputError("pre-processing options apply to meshes; 2D regions are always one region")
-        name, how = "inner", "min"
+    prep = prepared(shape, prepare)
+    name, how = _method(shape, method, prep)
     described = prep.describe() if prep is not None else None
     directory = cache_dir if cache_dir is not None else _cache.default_cache_dir()
     key = _cache.cache_key(shape_hash, samples.content_hash(),

@@ -25,12 +25,16 @@ from __future__ import annotations
 import logging
 import time
 from dataclasses import dataclass
+from functools import cached_property, singledispatch
 
 import numpy as np
 import scipy.sparse as sp
 from scipy.sparse.csgraph import dijkstra
 
-__all__ = ["ShapeLabels", "face_labels", "sample_labels", "samples_within", "shape_labels"]
+from ..errors import InputError
+from ..shapes import Mesh, Region2D
+
+__all__ = ["Elements", "ShapeLabels", "elements", "face_labels", "sample_labels", "samples_within", "shape_labels"]
 
 logger = logging.getLogger("intrinsym")
 
@@ -180,6 +184,109 @@ def _region_graph(region, samples, step):
     return graph, n_in, (inside, origin, step, (rows, cols))
 
 
+@dataclass(frozen=True, eq=False)
+class Elements:
+    """What labels cover on a shape, per kind: a mesh's vertices, or the grid pixels inside a region.
+
+    Attributes
+    ----------
+    name : ``"vertex"`` or ``"pixel"`` (:attr:`ShapeLabels.element`).
+    graph : sparse, the elements (0..count-1) then one node per sample, joined where they touch.
+    count : the elements.
+    grid : pixels only: (inside, origin, step, (rows, cols)): which raster pixels are elements.
+    faces : vertices only: the mesh's faces (labels by face, :func:`face_labels`).
+    """
+
+    name: str
+    graph: object
+    count: int
+    grid: tuple | None = None
+    faces: np.ndarray | None = None
+    shape: object = None
+
+    @property
+    def adjacency(self):
+        """The graph between elements only."""
+        return self.graph[:self.count, :self.count]
+
+    @property
+    def inside(self) -> np.ndarray | None:
+        """Pixels: the raster pixels that are elements; None for vertices (all are)."""
+        return None if self.grid is None else self.grid[0]
+
+    @cached_property
+    def weights(self) -> np.ndarray | None:
+        """Each element's share of the area (None: all alike, as the pixels of one grid)."""
+        if self.faces is None:
+            return None
+        from ..segmentation.minima3d import vertex_areas
+
+        return vertex_areas(self.shape.faces, self.shape.face_areas, self.count)
+
+    def on_output(self, a: np.ndarray | None, fill: int) -> np.ndarray | None:
+        """Per-element values (last axis) on the output's elements: pixels on the whole raster, ``fill``
+        outside; vertices as they are."""
+        if a is None or self.grid is None:
+            return a
+        inside, _, _, (rows, cols) = self.grid
+        out = np.full(np.shape(a)[:-1] + (rows * cols,), fill, np.asarray(a).dtype)
+        out[..., inside] = a
+        return out
+
+    def of_output(self, a: np.ndarray) -> np.ndarray:
+        """The inverse of :meth:`on_output`: per-element values from the output's."""
+        return a if self.grid is None else a[..., self.grid[0]]
+
+    def face_labels(self, labels: np.ndarray) -> np.ndarray | None:
+        """Vertices: a label per face (:func:`face_labels`); pixels: None."""
+        return None if self.faces is None else face_labels(self.faces, labels)
+
+
+@singledispatch
+def elements(shape, samples, grid_step: float | None = None) -> Elements:
+    """The :class:`Elements` of ``shape`` joined to ``samples`` (one dispatch per kind of shape)."""
+    raise InputError(f"no labels on the whole shape for shapes of kind {getattr(shape, 'kind', type(shape).__name__)!r}")
+
+
+@elements.register
+def _(shape: Mesh, samples, grid_step: float | None = None) -> Elements:
+    graph, n_v, _ = _mesh_graph(shape, samples)
+    return Elements("vertex", graph, n_v, faces=np.asarray(shape.faces), shape=shape)
+
+
+@elements.register
+def _(shape: Region2D, samples, grid_step: float | None = None) -> Elements:
+    graph, n_in, grid = _region_graph(shape, samples, grid_step)
+    return Elements("pixel", graph, n_in, grid=grid, shape=shape)
+
+
+@singledispatch
+def over_segmentation(shape, el: Elements, p: dict) -> np.ndarray:
+    """The minima-rule over-segmentation of the shape on its elements (Sec. 7; :mod:`intrinsym.segmentation`)."""
+    raise InputError(f"no over-segmentation for shapes of kind {getattr(shape, 'kind', type(shape).__name__)!r}")
+
+
+@over_segmentation.register
+def _(shape: Mesh, el: Elements, p: dict) -> np.ndarray:
+    from ..segmentation import minima3d
+
+    return minima3d.mesh_segments(shape.vertices, shape.faces, radius=p.get("minima_radius", minima3d.MINIMA_RADIUS),
+                                  depth=p.get("minima_depth", minima3d.MINIMA_DEPTH),
+                                  min_area=p.get("minima_min_area", minima3d.MINIMA_MIN_AREA))
+
+
+@over_segmentation.register
+def _(shape: Region2D, el: Elements, p: dict) -> np.ndarray:
+    from ..segmentation import minima2d
+
+    inside, origin, step, grid_shape = el.grid
+    segments = minima2d.region_segments(shape, origin, step, grid_shape,
+                                        radius=p.get("minima_radius", minima2d.CONTOUR_SMOOTH),
+                                        depth=p.get("contour_depth", minima2d.CONCAVE_DEPTH),
+                                        min_area=p.get("contour_min_area", minima2d.MIN_SEGMENT_AREA))
+    return segments.ravel()[inside]
+
+
 def shape_labels(shape, result, *, grid_step: float | None = None, radius: float = 1.5) -> ShapeLabels:
     """Transfer each scale's symmetries from the samples to the whole shape.
 
@@ -200,10 +307,8 @@ def shape_labels(shape, result, *, grid_step: float | None = None, radius: float
     radius : reach of a scale's samples, in sample spacings h.
     """
     per_sample = sample_labels(result)
-    if shape.kind == "mesh":
-        graph, n_el, grid = _mesh_graph(shape, result.samples)
-    else:
-        graph, n_el, grid = _region_graph(shape, result.samples, grid_step)
+    el = elements(shape, result.samples, grid_step)
+    graph, n_el = el.graph, el.count
     n_s = len(result.samples.positions)
 
     def on_elements(source_nodes):
@@ -218,48 +323,23 @@ def shape_labels(shape, result, *, grid_step: float | None = None, radius: float
         own = np.flatnonzero(per_sample[k] >= 0)
         near = on_elements(_nearest(graph, n_el + own, limit))
         labels[k, near >= 0] = per_sample[k, near[near >= 0]]
-    segments, enhanced = _enhance(shape, result, labels, graph[:n_el, :n_el], grid)
-    if shape.kind == "mesh":
-        return ShapeLabels("vertex", nearest, labels, segments=segments, enhanced=enhanced)
-    inside, origin, step, (rows, cols) = grid
-    full_nearest = np.full(rows * cols, -1, np.int64)
-    full_nearest[inside] = nearest
-
-    def on_grid(a, fill):
-        if a is None:
-            return None
-        out = np.full(a.shape[:-1] + (rows * cols,), fill, np.int32)
-        out[..., inside] = a
-        return out
-
-    return ShapeLabels("pixel", full_nearest, on_grid(labels, OUTSIDE), grid_origin=origin, grid_step=step,
-                       grid_shape=(rows, cols), segments=on_grid(segments, -1), enhanced=on_grid(enhanced, OUTSIDE))
+    segments, enhanced = _enhance(shape, result, labels, el)
+    grid = {} if el.grid is None else dict(grid_origin=el.grid[1], grid_step=el.grid[2], grid_shape=el.grid[3])
+    return ShapeLabels(el.name, el.on_output(nearest, -1), el.on_output(labels, OUTSIDE), **grid,
+                       segments=el.on_output(segments, -1), enhanced=el.on_output(enhanced, OUTSIDE))
 
 
-def _enhance(shape, result, labels, adjacency, grid):
+def _enhance(shape, result, labels, el: Elements):
     """The over-segmentation and the snapped labels (Sec. 7), or (None, None) when ``enhance`` is off."""
-    from ..segmentation import minima2d, minima3d, snap
+    from ..segmentation import snap
 
     p = getattr(result, "parameters", None) or {}
     if not p.get("enhance", True) or labels.shape[0] == 0:
         return None, None
     t = time.perf_counter()
-    if shape.kind == "mesh":
-        segments = minima3d.mesh_segments(shape.vertices, shape.faces,
-                                          radius=p.get("minima_radius", minima3d.MINIMA_RADIUS),
-                                          depth=p.get("minima_depth", minima3d.MINIMA_DEPTH),
-                                          min_area=p.get("minima_min_area", minima3d.MINIMA_MIN_AREA))
-        weights = minima3d.vertex_areas(shape.faces, shape.face_areas, len(segments))
-    else:
-        inside, origin, step, grid_shape = grid
-        segments = minima2d.region_segments(shape, origin, step, grid_shape,
-                                            radius=p.get("minima_radius", minima2d.CONTOUR_SMOOTH),
-                                            depth=p.get("contour_depth", minima2d.CONCAVE_DEPTH),
-                                            min_area=p.get("contour_min_area", minima2d.MIN_SEGMENT_AREA))
-        segments = segments.ravel()[inside]
-        weights = None  # pixels: all of one size
+    segments = over_segmentation(shape, el, p)
     reach = p.get("snap_reach", snap.SNAP_REACH) * float(result.samples.spacing)
-    enhanced = snap.snap_labels(labels, segments, adjacency, reach=reach, weights=weights)
+    enhanced = snap.snap_labels(labels, segments, el.adjacency, reach=reach, weights=el.weights)
     logger.info("segmentation enhancement: %d minima-rule segments, %.1f%% of the labels snapped (%.1f s)",
                 int(segments.max(initial=-1)) + 1, 100.0 * float(np.mean(enhanced != labels)),
                 time.perf_counter() - t)

@@ -9,9 +9,12 @@ from __future__ import annotations
 import json
 import os
 import shutil
+from functools import singledispatch
 from pathlib import Path
 
 import numpy as np
+
+from ..shapes import Mesh
 
 FORMAT = "intrinsym/result@1"
 
@@ -216,14 +219,10 @@ def write_result(result, folder: str | os.PathLike, shape=None, *, extra=None, s
             arrays.update(label_arrays(labels))
             keys, dense = dense_maps(result, labels)
             arrays.update(dense_map_keys=keys, dense_maps=dense)
-            if shape.kind == "mesh":
-                write_scale_meshes(shape, result, labels, tmp / "meshes")
-                names.append("meshes")
+            names += _coloured_copies(shape, result, labels, segmentation, tmp)
             if segmentation is not None:
                 arrays.update(segments=segmentation.labels.astype(np.int32),
                               segment_levels=segmentation.levels.astype(np.int32))
-                if shape.kind == "mesh":
-                    write_segment_meshes(shape, segmentation, tmp / "meshes")
             if extra is not None:
                 names += list(extra(shape, result, labels, tmp))
         doc = result_to_json(result)
@@ -241,6 +240,21 @@ def write_result(result, folder: str | os.PathLike, shape=None, *, extra=None, s
     finally:
         shutil.rmtree(tmp, ignore_errors=True)
     return folder
+
+
+@singledispatch
+def _coloured_copies(shape, result, labels, segmentation, folder: Path) -> list[str]:
+    """Copies of the shape coloured by symmetry (and segment) in ``folder``, the names written; per kind
+    of shape (a region's are its label rasters in result.npz: none)."""
+    return []
+
+
+@_coloured_copies.register
+def _(shape: Mesh, result, labels, segmentation, folder: Path) -> list[str]:
+    write_scale_meshes(shape, result, labels, folder / "meshes")
+    if segmentation is not None:
+        write_segment_meshes(shape, segmentation, folder / "meshes")
+    return ["meshes"]
 
 
 def _fresh_folder(folder: Path) -> Path:

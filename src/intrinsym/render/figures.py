@@ -10,15 +10,22 @@ highlights, so shading changes a colour's brightness but not its hue.
 from __future__ import annotations
 
 import os
+from functools import singledispatch
 from pathlib import Path
 
 import numpy as np
 
+from ..errors import InputError
 from ..outputs.colors import PALETTE, label_colors
 from ..outputs.labels import face_labels
+from ..shapes import Mesh, Region2D
 
 __all__ = ["face_labels", "render_figures", "view_directions"]
 
+
+
+def _cannot_draw(shape) -> InputError:
+    return InputError(f"no figures for shapes of kind {getattr(shape, 'kind', type(shape).__name__)!r}")
 
 
 def _matplotlib():
@@ -171,24 +178,47 @@ def _overview(shape, labels, result, folder: Path, up: str) -> Path:
     cols = min(n, 8)
     rows = -(-n // cols)
     fig, axes = plt.subplots(rows, cols, figsize=(2.6 * cols, 3.0 * rows), squeeze=False)
-    if shape.kind == "mesh":
-        pv, poly = _mesh_plotter(shape, None)
+    draw = _thumbnail(shape, labels, up)
     for k, ax in enumerate(axes.ravel()):
         ax.set_axis_off()
         if k >= len(result.scales):
             continue
         scale = result.scales[k]
-        if shape.kind == "mesh":
-            first = view_directions(up)[:1]
-            ax.imshow(_mesh_views(pv, poly, _face_colors(shape, labels, k, scale), first, (300, 300))[0],
-                      interpolation="nearest")
-        else:
-            _region_show(ax, shape, labels, k, scale)
+        draw(ax, k, scale)
         ax.set_title(f"{k}: {scale.scale:.3g}", fontsize=8)
     return _save(fig, folder / "overview.png", plt)
 
 
-def _mesh_pairs(shape, result, folder: Path, up: str, per_scale: int = 60, rng=0) -> Path:
+@singledispatch
+def _thumbnail(shape, labels, up: str):
+    """``draw(ax, k, scale)``: scale k of the shape, small, into an axes (a cell of the overview)."""
+    raise _cannot_draw(shape)
+
+
+@_thumbnail.register
+def _(shape: Mesh, labels, up: str):
+    pv, poly = _mesh_plotter(shape, None)
+    first = view_directions(up)[:1]
+
+    def draw(ax, k, scale):
+        ax.imshow(_mesh_views(pv, poly, _face_colors(shape, labels, k, scale), first, (300, 300))[0],
+                  interpolation="nearest")
+    return draw
+
+
+@_thumbnail.register
+def _(shape: Region2D, labels, up: str):
+    return lambda ax, k, scale: _region_show(ax, shape, labels, k, scale)
+
+
+@singledispatch
+def _pairs(shape, result, folder: Path, up: str = "z") -> Path:
+    """Symmetric pairs as segments coloured by scale cluster (Fig. 7, 8)."""
+    raise _cannot_draw(shape)
+
+
+@_pairs.register
+def _mesh_pairs(shape: Mesh, result, folder: Path, up: str = "z", per_scale: int = 60, rng=0) -> Path:
     """Symmetric pairs as straight segments over the mesh, coloured by scale cluster (Fig. 7, 8).
 
     At most ``per_scale`` pairs of each scale (a random choice), so the
@@ -225,10 +255,9 @@ def _mesh_pairs(shape, result, folder: Path, up: str, per_scale: int = 60, rng=0
     return _save(fig, folder / "pairs.png", plt)
 
 
-def _pairs(shape, result, folder: Path, up: str = "z") -> Path:
-    """Symmetric pairs as segments coloured by scale cluster (Fig. 7, 8)."""
-    if shape.kind == "mesh":
-        return _mesh_pairs(shape, result, folder, up)
+@_pairs.register
+def _region_pairs(shape: Region2D, result, folder: Path, up: str = "z") -> Path:
+    """The samples, each pair a segment between them."""
     plt = _matplotlib()
     xy = np.asarray(result.samples.positions)
     fig, ax = plt.subplots(figsize=(7, 7 * np.ptp(xy[:, 1]) / max(np.ptp(xy[:, 0]), 1e-12) + 0.5))
@@ -295,46 +324,82 @@ def _maps(shape, result, labels, folder: Path, up: str = "z", most: int = 6) -> 
     """The self-maps that carry the most samples: the domain coloured by position (left) and each
     point coloured by where the map sends it (right, the colours pulled back along the map), and
     corresponding samples joined by lines (at most 40 per map)."""
-    from ..outputs.transfer import dense_map
-    from ..sampling.farthest import farthest_point_sampling
-
     chosen = _best_maps(result, most)
     if not chosen:
         return None
     plt = _matplotlib()
-    X = np.asarray(result.samples.positions, np.float64)
-    aspect = 1.0 if shape.kind == "mesh" else np.ptp(X[:, 1]) / max(np.ptp(X[:, 0]), 1e-12)
+    aspect, draw = _map_row(shape, result, labels, up)
     fig, axes = plt.subplots(len(chosen), 2, figsize=(8, (4 * aspect + 0.5) * len(chosen)), squeeze=False)
-    if shape.kind == "mesh":
-        pv, poly = _mesh_plotter(shape, None)
-        first = view_directions(up)[:1]
-        V = np.asarray(shape.vertices, np.float64)
     for row, (k, j, m) in zip(axes, chosen):
         f = result.scales[k].symmetries[j].maps[m]
-        if shape.kind == "mesh":
-            image = dense_map(result, labels, f)
-            hue = _hues(V, image >= 0)
-            for ax, col in zip(row, (hue, hue[np.maximum(image, 0)])):
-                rgb = np.where((image >= 0)[:, None], col, 0.85)
-                face = (rgb[np.asarray(shape.faces)].mean(axis=1) * 255).astype(np.uint8)
-                ax.imshow(_mesh_views(pv, poly, face, first, (320, 320))[0], interpolation="nearest")
-        else:
-            hue = _hues(X, f.source)
-            for ax, col in zip(row, (hue[f.source], hue[f.source])):
-                pts = f.source if ax is row[0] else f.target
-                ax.scatter(X[:, 0], X[:, 1], s=3, color="0.85")
-                ax.scatter(X[pts, 0], X[pts, 1], s=9, c=col)
-                ax.set_aspect("equal")
-                if shape.pixel_count is not None:
-                    ax.invert_yaxis()
-            pick = farthest_point_sampling(X[f.source], min(40, len(f.source)))
-            for a, b in zip(f.source[pick], f.target[pick]):
-                row[1].plot(*np.c_[X[a], X[b]], color="0.3", lw=0.5)
+        draw(row, f)
         for ax in row:
             ax.set_axis_off()
         row[0].set_title(f"scale {k}, symmetry {j}, map {m}: {len(f.source)} samples", fontsize=8)
         row[1].set_title(f"carried by the map (distortion {f.distortion_mean:.3f} L_X)", fontsize=8)
     return _save(fig, folder / "maps.png", plt)
+
+
+@singledispatch
+def _map_row(shape, result, labels, up: str):
+    """(height / width of a panel, ``draw(row, f)``: map f's two panels into a row of two axes)."""
+    raise _cannot_draw(shape)
+
+
+@_map_row.register
+def _(shape: Mesh, result, labels, up: str):
+    from ..outputs.transfer import dense_map
+
+    pv, poly = _mesh_plotter(shape, None)
+    first = view_directions(up)[:1]
+    V = np.asarray(shape.vertices, np.float64)
+
+    def draw(row, f):
+        image = dense_map(result, labels, f)
+        hue = _hues(V, image >= 0)
+        for ax, col in zip(row, (hue, hue[np.maximum(image, 0)])):
+            rgb = np.where((image >= 0)[:, None], col, 0.85)
+            face = (rgb[np.asarray(shape.faces)].mean(axis=1) * 255).astype(np.uint8)
+            ax.imshow(_mesh_views(pv, poly, face, first, (320, 320))[0], interpolation="nearest")
+    return 1.0, draw
+
+
+@_map_row.register
+def _(shape: Region2D, result, labels, up: str):
+    from ..sampling.farthest import farthest_point_sampling
+
+    X = np.asarray(result.samples.positions, np.float64)
+
+    def draw(row, f):
+        hue = _hues(X, f.source)
+        for ax, col in zip(row, (hue[f.source], hue[f.source])):
+            pts = f.source if ax is row[0] else f.target
+            ax.scatter(X[:, 0], X[:, 1], s=3, color="0.85")
+            ax.scatter(X[pts, 0], X[pts, 1], s=9, c=col)
+            ax.set_aspect("equal")
+            if shape.pixel_count is not None:
+                ax.invert_yaxis()
+        pick = farthest_point_sampling(X[f.source], min(40, len(f.source)))
+        for a, b in zip(f.source[pick], f.target[pick]):
+            row[1].plot(*np.c_[X[a], X[b]], color="0.3", lw=0.5)
+    return np.ptp(X[:, 1]) / max(np.ptp(X[:, 0]), 1e-12), draw
+
+
+@singledispatch
+def _scale_figures(shape, labels, result, folder: Path, up: str) -> list[Path]:
+    """``scale_KK.png``, one per scale."""
+    raise _cannot_draw(shape)
+
+
+@_scale_figures.register
+def _(shape: Mesh, labels, result, folder: Path, up: str) -> list[Path]:
+    view_directions(up)  # a bad axis name fails before any rendering
+    return _mesh_scale_figures(shape, labels, result, folder, up)
+
+
+@_scale_figures.register
+def _(shape: Region2D, labels, result, folder: Path, up: str) -> list[Path]:
+    return _region_scale_figures(shape, labels, result, folder)
 
 
 def render_figures(shape, result, folder, labels=None, *, up: str = "z") -> list[Path]:
@@ -353,11 +418,7 @@ def render_figures(shape, result, folder, labels=None, *, up: str = "z") -> list
     folder = Path(folder)
     folder.mkdir(parents=True, exist_ok=True)
     labels = shape_labels(shape, result) if labels is None else labels
-    if shape.kind == "mesh":
-        view_directions(up)  # a bad axis name fails before any rendering
-        paths = _mesh_scale_figures(shape, labels, result, folder, up)
-    else:
-        paths = _region_scale_figures(shape, labels, result, folder)
+    paths = _scale_figures(shape, labels, result, folder, up)
     paths.append(_overview(shape, labels, result, folder, up))
     paths.append(_pairs(shape, result, folder, up))
     paths.append(_profiles(result, folder))

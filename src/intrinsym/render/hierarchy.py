@@ -2,11 +2,14 @@
 
 from __future__ import annotations
 
+from functools import singledispatch
 from pathlib import Path
 
 import numpy as np
 
+from ..errors import InputError
 from ..outputs.colors import PALETTE
+from ..shapes import Mesh, Region2D
 from .figures import _matplotlib, _mesh_plotter, _mesh_views, _save, view_directions
 
 __all__ = ["hierarchy_figure"]
@@ -26,6 +29,39 @@ def _shown(tree, most: int) -> list[int]:
     return keep
 
 
+@singledispatch
+def _node_picture(shape, segmentation, labels, up: str):
+    """``picture(elements, colour)``: a small image of the shape with those elements in ``colour``."""
+    raise InputError(f"no figures for shapes of kind {getattr(shape, 'kind', type(shape).__name__)!r}")
+
+
+@_node_picture.register
+def _(shape: Mesh, segmentation, labels, up: str):
+    pv, poly = _mesh_plotter(shape, (240, 240))
+    view = [view_directions(up)[0]]
+    faces = np.asarray(shape.faces)
+
+    def picture(elements, colour):
+        on = np.zeros(len(shape.vertices), bool)
+        on[elements] = True
+        face_on = on[faces].sum(axis=1) >= 2
+        return _mesh_views(pv, poly, np.where(face_on[:, None], colour[None, :], _GREY[None, :]), view,
+                           (240, 240))[0]
+    return picture
+
+
+@_node_picture.register
+def _(shape: Region2D, segmentation, labels, up: str):
+    inside = np.flatnonzero(segmentation.labels >= 0)
+
+    def picture(elements, colour):
+        img = np.full((len(segmentation.labels), 3), 255, np.uint8)
+        img[inside] = _GREY
+        img[inside[elements]] = colour
+        return img.reshape(*labels.grid_shape, 3)[::-1]
+    return picture
+
+
 def hierarchy_figure(shape, segmentation, labels, folder, *, up: str = "z", most: int = 24) -> Path:
     """Write ``folder/hierarchy.png``: one row per level of the hierarchy (the whole shape on top), each
     node a small picture of the shape with the node in colour, a line from each node to its parent.
@@ -36,26 +72,11 @@ def hierarchy_figure(shape, segmentation, labels, folder, *, up: str = "z", most
     plt = _matplotlib()
     tree = segmentation.hierarchy
     nodes = _shown(tree, most)
-    if shape.kind == "mesh":
-        pv, poly = _mesh_plotter(shape, (240, 240))
-        view = [view_directions(up)[0]]
-        faces = np.asarray(shape.faces)
-    else:
-        inside = np.flatnonzero(segmentation.labels >= 0)
+    picture = _node_picture(shape, segmentation, labels, up)
     pictures = {}
     for i, j in enumerate(nodes):
         colour = np.asarray(PALETTE[i % len(PALETTE)], np.uint8) if j else np.array([120, 150, 200], np.uint8)
-        if shape.kind == "mesh":
-            on = np.zeros(len(shape.vertices), bool)
-            on[tree.nodes[j]] = True
-            face_on = on[faces].sum(axis=1) >= 2
-            colors = np.where(face_on[:, None], colour[None, :], _GREY[None, :])
-            pictures[j] = _mesh_views(pv, poly, colors, view, (240, 240))[0]
-        else:
-            img = np.full((len(segmentation.labels), 3), 255, np.uint8)
-            img[inside] = _GREY
-            img[inside[tree.nodes[j]]] = colour
-            pictures[j] = img.reshape(*labels.grid_shape, 3)[::-1]
+        pictures[j] = picture(tree.nodes[j], colour)
     levels = sorted({int(tree.level[j]) for j in nodes})
     rows = {lv: [j for j in nodes if tree.level[j] == lv] for lv in levels}
     width = max(len(r) for r in rows.values())

@@ -14,11 +14,16 @@ import base64
 import html
 import json
 import os
+from dataclasses import dataclass
+from functools import singledispatch
 from pathlib import Path
 
 import numpy as np
 
+from ..errors import InputError
 from ..outputs.colors import COLOURS, colour_index
+from ..outputs.labels import face_labels
+from ..shapes import Mesh, Region2D
 
 __all__ = ["write_report"]
 
@@ -33,27 +38,66 @@ def _colorscale():
 
 
 def _view_data(shape, result, labels) -> dict:
-    from .figures import face_labels
-
     voids = [[sym.void for sym in sc.symmetries] for sc in result.scales]
     colorscale, cmin, cmax = _colorscale()
     data = {"kind": shape.kind, "colorscale": colorscale, "cmin": cmin, "cmax": cmax, "scales": []}
-    if shape.kind == "mesh":
-        V, F = np.asarray(shape.vertices), np.asarray(shape.faces)
-        data.update(x=np.round(V[:, 0], 5).tolist(), y=np.round(V[:, 1], 5).tolist(),
-                    z=np.round(V[:, 2], 5).tolist(), i=F[:, 0].tolist(), j=F[:, 1].tolist(), k=F[:, 2].tolist())
-        for s, void in enumerate(voids):
-            data["scales"].append(colour_index(face_labels(F, labels.best[s]), void).tolist())
-    else:
-        rows, cols = labels.grid_shape
-        (ox, oy), step = labels.grid_origin, labels.grid_step
-        data.update(x0=ox, y0=oy, dx=step, dy=step, y_down=shape.pixel_count is not None)
-        for s, void in enumerate(voids):
-            raster = labels.raster(s, enhanced=True)
-            ci = colour_index(raster, void).astype(float)
-            ci[raster == -2] = np.nan  # outside: transparent
-            data["scales"].append([[None if np.isnan(v) else int(v) for v in row] for row in ci])
+    data.update(_geometry(shape, labels))
+    view = _views(shape, labels)
+    data["scales"] += [view.colours(labels.best[s], void) for s, void in enumerate(voids)]
     return data
+
+
+def _no_view(shape) -> InputError:
+    return InputError(f"no report view for shapes of kind {getattr(shape, 'kind', type(shape).__name__)!r}")
+
+
+@singledispatch
+def _geometry(shape, labels) -> dict:
+    """What the page's view draws the shape with (plotly's mesh3d arrays, or the raster's placement)."""
+    raise _no_view(shape)
+
+
+@_geometry.register
+def _(shape: Mesh, labels) -> dict:
+    V, F = np.asarray(shape.vertices), np.asarray(shape.faces)
+    return dict(x=np.round(V[:, 0], 5).tolist(), y=np.round(V[:, 1], 5).tolist(), z=np.round(V[:, 2], 5).tolist(),
+                i=F[:, 0].tolist(), j=F[:, 1].tolist(), k=F[:, 2].tolist())
+
+
+@_geometry.register
+def _(shape: Region2D, labels) -> dict:
+    (ox, oy), step = labels.grid_origin, labels.grid_step
+    return dict(x0=ox, y0=oy, dx=step, dy=step, y_down=shape.pixel_count is not None)
+
+
+@dataclass(frozen=True)
+class _View:
+    """How one labelling of the shape's elements becomes the page's colours (``colours``), and where a
+    segmentation's element k lies among them (``element``: its index in the labels' elements)."""
+
+    colours: object
+    element: object
+
+
+@singledispatch
+def _views(shape, labels) -> _View:
+    raise _no_view(shape)
+
+
+@_views.register
+def _(shape: Mesh, labels) -> _View:
+    F = np.asarray(shape.faces)
+    return _View(colours=lambda row, void: colour_index(face_labels(F, row), void).tolist(),
+                 element=lambda inside, nodes: nodes)
+
+
+@_views.register
+def _(shape: Region2D, labels) -> _View:
+    def colours(row, void):
+        ci = colour_index(row, void).astype(float)
+        ci[row == -2] = np.nan  # outside: transparent
+        return [[None if np.isnan(v) else int(v) for v in r] for r in ci.reshape(labels.grid_shape)]
+    return _View(colours=colours, element=lambda inside, nodes: inside[nodes])
 
 
 def _table(rows, header) -> str:
@@ -152,24 +196,20 @@ figure { display: inline-block; margin: 0.5em; } figure img { max-width: 100%; }
 def _segmentation_views(shape, segmentation, labels, data) -> list[str]:
     """Append the segmentation's views to ``data["scales"]`` (the cut, then each node of the hierarchy on
     its own, largest level first); their option names."""
-    from ..outputs.labels import face_labels
-
     tree = segmentation.hierarchy
     inside = np.flatnonzero(segmentation.labels >= 0)
+    view = _views(shape, labels)
 
     def colours(row):
-        if shape.kind == "mesh":
-            return colour_index(face_labels(shape.faces, row), [False] * (int(row.max(initial=-1)) + 1)).tolist()
-        ci = colour_index(row, [False] * (int(row.max(initial=-1)) + 1)).astype(float)
-        ci[segmentation.labels < 0] = np.nan
-        return [[None if np.isnan(v) else int(v) for v in r] for r in ci.reshape(labels.grid_shape)]
+        # outside the region: marked as the labels mark it (-2), drawn transparent
+        return view.colours(np.where(segmentation.labels < 0, -2, row), [False] * (int(row.max(initial=-1)) + 1))
 
     names = []
     data["scales"].append(colours(segmentation.labels))
     names.append(f"segmentation: {segmentation.n_segments} segments")
     for j in np.lexsort((-tree.area, tree.level)):
         row = np.full(len(segmentation.labels), -1, np.int64)
-        row[inside[tree.nodes[j]] if shape.kind != "mesh" else tree.nodes[j]] = 0
+        row[view.element(inside, tree.nodes[j])] = 0
         data["scales"].append(colours(row))
         what = "the whole shape" if j == 0 else f"a piece of symmetry {tree.source[j][0]}.{tree.source[j][1]}"
         names.append(f"node {j} (level {tree.level[j]}, parent {tree.parent[j]}): {what}, "

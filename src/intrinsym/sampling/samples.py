@@ -68,7 +68,7 @@ def _check_count(n, shape) -> int:
     if n < 2:
         raise InputError(f"need at least 2 samples, got {n}")
     cap = int(shape.sample_capacity())
-    what = "vertex" if shape.kind == "mesh" else "foreground pixel"
+    what = shape.sample_unit
     if cap < 2:
         raise InputError(f"the {shape.kind} holds {cap} sample at most (one per {what}): too small to "
                          "have a symmetry (2 samples at least)")
@@ -99,11 +99,7 @@ def sample_shape(shape, n: int, *, rng=None, candidates_per_sample: int = CANDID
     n = _check_count(n, shape)
     gen = as_generator(rng)
     m = max(MIN_CANDIDATES, int(candidates_per_sample) * n)
-    drawn = shape.uniform_points(m, gen)
-    if shape.kind == "mesh":
-        points, face, bary = drawn
-    else:
-        points, face, bary = drawn, None, None
+    points, face, bary = shape.sample_points(m, gen)
     chosen = farthest_point_sampling(points, n, first=int(gen.integers(len(points))))
     spacing = float(np.sqrt(shape.area / n))
     logger.debug("sampled %d of %d candidates, spacing %.4g", n, m, spacing)

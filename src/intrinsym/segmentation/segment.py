@@ -65,41 +65,28 @@ def segment(shape, result, count: int | None = None, *, labels=None, still: floa
     labels : its :class:`~intrinsym.outputs.labels.ShapeLabels` when already computed.
     still : see :data:`STILL` (0: domains only).
     """
-    from ..outputs.labels import _mesh_graph, _region_graph, face_labels, shape_labels
-    from .minima3d import vertex_areas
+    from ..outputs.labels import elements, shape_labels
 
     if count is not None and (isinstance(count, bool) or not isinstance(count, (int, np.integer)) or count < 1):
         raise InputError(f"count must be a whole number of segments >= 1, got {count!r}")
     lab = shape_labels(shape, result) if labels is None else labels
-    if shape.kind == "mesh":
-        graph, n_el, _ = _mesh_graph(shape, result.samples)
-        weights = vertex_areas(shape.faces, shape.face_areas, len(shape.vertices))
-        per, segs, inside = lab.best, lab.segments, None
-    else:
-        graph, n_el, grid = _region_graph(shape, result.samples, lab.grid_step)
-        inside = grid[0]
-        weights = None
-        per = lab.best[:, inside]
-        segs = None if lab.segments is None else lab.segments[inside]
-    adjacency = graph[:n_el, :n_el]
-    near = np.asarray(lab.nearest_sample if inside is None else lab.nearest_sample[inside], np.int64)
+    el = elements(shape, result.samples, lab.grid_step)
+    weights, adjacency = el.weights, el.adjacency
+    per = el.of_output(lab.best)
+    segs = None if lab.segments is None else el.of_output(lab.segments)
+    near = np.asarray(el.of_output(lab.nearest_sample), np.int64)
     moving, row_scale = _moving_and_still(result, per, near, still)
     tree = build_hierarchy(np.vstack([per, moving]) if len(moving) else per, adjacency, weights,
                            row_scale=np.r_[np.arange(len(per)), row_scale])
     images = [None] + [_image(result, near, tree.nodes[j], *tree.source[j]) for j in range(1, len(tree.nodes))]
 
     def cut_of(k, level=None):
-        out = cut(tree, k, adjacency, weights, segments=segs, images=images, max_level=level)
-        if inside is None:
-            return out
-        full = np.full(len(inside), -1, np.int64)
-        full[inside] = out
-        return full
+        return el.on_output(cut(tree, k, adjacency, weights, segments=segs, images=images, max_level=level), -1)
 
     levels = np.array([cut_of(None, lv) for lv in range(1, max(int(tree.level.max()), 1) + 1)], np.int64)
     out = levels[-1] if count is None else cut_of(int(count))
     n = int(out.max(initial=-1)) + 1
-    faces = face_labels(shape.faces, out) if inside is None else None
+    faces = el.face_labels(out)
     return Segmentation(tree, out, None if count is None else int(count), n, lab.element, levels, faces)
 
 

@@ -273,6 +273,10 @@ class Mesh:
 
     kind: ClassVar[str] = "mesh"
     dim: ClassVar[int] = 3
+    #: samples when none are asked for (Sec. 7: 3,000 for 3D)
+    default_samples: ClassVar[int] = 3000
+    #: what bounds the sample count (:meth:`sample_capacity`): one sample per ...
+    sample_unit: ClassVar[str] = "vertex"
 
     def __post_init__(self) -> None:
         # O(1) structural checks only; the full validation is in from_arrays.
@@ -528,6 +532,10 @@ class Mesh:
         corners = self.vertices[self.faces[face]]  # (m, 3, 3)
         points = np.einsum("mk,mkd->md", bary, corners)
         return points, face, bary
+
+    def sample_points(self, m: int, rng: np.random.Generator):
+        """:meth:`uniform_points`: points, and each one's face and barycentric coordinates."""
+        return self.uniform_points(m, rng)
 
     def sample_capacity(self) -> int:
         """Most samples worth drawing: the number of referenced vertices.

@@ -198,6 +198,10 @@ class Region2D:
 
     kind: ClassVar[str] = "region2d"
     dim: ClassVar[int] = 2
+    #: samples when none are asked for (Sec. 7: 500 for 2D)
+    default_samples: ClassVar[int] = 500
+    #: what bounds the sample count (:meth:`sample_capacity`): one sample per ...
+    sample_unit: ClassVar[str] = "foreground pixel"
 
     def __post_init__(self):
         outer = _readonly(self.outer)
@@ -512,6 +516,11 @@ class Region2D:
         if not out:
             return np.empty((0, 2), dtype=np.float64)
         return np.concatenate(out, axis=0)
+
+    def sample_points(self, m: int, rng: np.random.Generator):
+        """:meth:`uniform_points`, with no face or barycentric coordinates (None, None): a region's samples
+        are its points."""
+        return self.uniform_points(m, rng), None, None
 
     def sample_capacity(self) -> int:
         """Most samples this shape can hold.
