@@ -17,6 +17,8 @@ from __future__ import annotations
 
 import numpy as np
 
+from intrinsym.parameters import PerSample
+
 from ._common import f2, progress, table
 
 #: (label, parameter overrides, distance method or None, which shapes: "all", "3d", "2d" or
@@ -29,10 +31,10 @@ VARIANTS = [
     ("no translation upper bound", {"translation_bound": False}, None, "all"),
     ("distances: heat method", {}, "heat", "3d"),
     ("distances: exact MMP (the paper's)", {}, "exact", "3d-few"),
-    ("pairs per sample x 2/3 (p_t)", {"pairs_per_sample": "x2/3"}, None, "all"),
-    ("pairs per sample x 4/3 (p_t)", {"pairs_per_sample": "x4/3"}, None, "all"),
-    ("set pairs per sample 0.0125 (p_e)", {"set_pairs_per_sample": 0.0125}, None, "all"),
-    ("set pairs per sample 0.05 (p_e)", {"set_pairs_per_sample": 0.05}, None, "all"),
+    ("pairs per sample x 2/3 (p_t)", {"p_t": "x2/3"}, None, "all"),
+    ("pairs per sample x 4/3 (p_t)", {"p_t": "x4/3"}, None, "all"),
+    ("set pairs per sample 0.0125 (p_e)", {"p_e": PerSample(0.0125)}, None, "all"),
+    ("set pairs per sample 0.05 (p_e)", {"p_e": PerSample(0.05)}, None, "all"),
     ("near-identity guard 1.5 h", {"min_width": 1.5}, None, "all"),
     ("near-identity guard 6 h", {"min_width": 6.0}, None, "all"),
 ]
@@ -49,7 +51,7 @@ def _params(overrides, kind):
     for k, v in overrides.items():
         if isinstance(v, str) and v.startswith("x"):
             num, den = v[1:].split("/")
-            v = KIND_DEFAULTS[kind][k] * float(num) / float(den)
+            v = PerSample(KIND_DEFAULTS[kind][k].pairs * float(num) / float(den))  # the kind's pairs per sample
         out[k] = v
     return out
 

@@ -6,7 +6,7 @@ import json
 import numpy as np
 import pytest
 
-from intrinsym import InputError
+from intrinsym import InputError, PerSample
 from intrinsym.cli import main
 from intrinsym.outputs import FORMAT
 from intrinsym.pipeline import detect, resolve_parameters
@@ -104,7 +104,7 @@ def test_detect_cli_writes_both_files_and_a_summary(tmp_path, capsys):
     (["--p-e", "0"], "p_e must be a fraction"),
     (["--p-t", "1.5"], "p_t must be a fraction"),
     (["--sigma-b", "0"], "sigma_b must be a positive"),
-    (["--tol", "-1"], "tol must be >= 0"),
+    (["--tol", "-1"], "tol must be 0 or a positive number"),
     (["-n", "1"], "at least 2"),
     (["--snap-reach", "-2"], "snap_reach must be a positive number"),
 ], ids=["eps_d zero", "eps_d negative", "p_e zero", "p_t above 1", "sigma_b zero", "tol negative", "one sample",
@@ -122,7 +122,10 @@ def test_bad_parameters_are_one_line_errors(argv, pattern, tmp_path, capsys):
                                          ({"symmetry_split_levels": 0}, "symmetry_split_levels"),
                                          ({"ssm_max_pairs": -5}, "ssm_max_pairs"),
                                          ({"sigma_b_local": -0.1}, "sigma_b_local"),
-                                         ({"pairs_per_sample": -1.0}, "pairs_per_sample"),
+                                         ({"p_t": PerSample(-1.0)}, "p_t must be a fraction in"),
+                                         ({"alpha_sampling": None}, "alpha_sampling must be .* or 'auto'"),
+                                         ({"beta_radius": (6.0, 2.0)}, "beta_radius must be None"),
+                                         ({"compact": "yes"}, "compact must be True or False"),
                                          ({"ssm_affinity": "cosine"}, "ssm_affinity"),
                                          ({"alpha_sampling": "greedy"}, "alpha_sampling"),
                                          ({"voting_scheme": "three-pair"}, "voting_scheme must be"),
@@ -144,7 +147,8 @@ def test_bad_parameters_are_one_line_errors(argv, pattern, tmp_path, capsys):
                                          ({"contour_min_area": -0.1}, "contour_min_area must be a fraction")],
                          ids=["scale_min_share 1", "map_agreement 0", "symmetry_split_quality 1.5",
                               "symmetry_split_levels 0", "ssm_max_pairs negative", "sigma_b_local negative",
-                              "pairs_per_sample negative", "unknown ssm_affinity", "unknown alpha_sampling",
+                              "p_t per sample negative", "alpha_sampling None", "beta_radius reversed",
+                              "compact not a bool", "unknown ssm_affinity", "unknown alpha_sampling",
                               "unknown voting_scheme", "unknown profile", "map_anchors 0", "max_maps 1.5",
                               "map_min_coverage 1.5", "map_max_distortion 0", "map_max_involution negative",
                               "domain_near NaN", "repeat_iou 0", "level_ratio below 1", "compact without maps",
@@ -372,12 +376,12 @@ def test_parameters_resolve_by_kind_of_shape():
         p = resolve_parameters(kind)
         assert all(p[name] == value for name, value in KIND_DEFAULTS[kind].items())
         assert all(p[name] == DEFAULTS[name] for name in DEFAULTS if name not in KIND_DEFAULTS[kind])
-        # None asks for the kind's value; an explicit value wins; the paper's reading is the same everywhere
-        assert resolve_parameters(kind, alpha_sampling=None)["alpha_sampling"] == KIND_DEFAULTS[kind]["alpha_sampling"]
+        # "auto" asks for the kind's value; an explicit value wins; the paper's reading is the same everywhere
+        assert resolve_parameters(kind, alpha_sampling="auto") == p
         assert resolve_parameters(kind, sigma_b_local=0.3)["sigma_b_local"] == 0.3
         assert resolve_parameters(kind, **PAPER) == PAPER
-        # None is a value of its own for these (no fraction of N, any beta)
-        assert resolve_parameters(kind, p_t=None, beta_radius=None)["beta_radius"] is None
+        # None is a value of its own only for beta_radius (any beta, as the paper)
+        assert resolve_parameters(kind, beta_radius=None)["beta_radius"] is None
     assert resolve_parameters("region2d")["alpha_sampling"] != resolve_parameters("mesh")["alpha_sampling"]
     with pytest.raises(InputError, match="unknown parameter"):
         resolve_parameters("mesh", sigma=0.1)

@@ -362,7 +362,7 @@ def test_bad_region_and_ring():
 def test_find_peaks_is_scipys(seed):
     from scipy.signal import find_peaks as scipy_find_peaks
 
-    from intrinsym.segmentation.minima2d import find_peaks
+    from intrinsym.segmentation.concave2d import find_peaks
 
     rng = np.random.default_rng(seed)
     # smooth bumps, plateaus (rounded values), noise and a ramp at the ends

@@ -31,7 +31,8 @@ _LAZY = {
     "transfer": "outputs", "read_result": "outputs", "write_result": "outputs",
     "segment": "segmentation.segment", "Segmentation": "segmentation.segment",
     "detect_many": "batch", "BatchError": "batch",
-    "detect": "pipeline", "detect_on_distances": "pipeline", "resolve_parameters": "pipeline", "DetectionResult": "results",
+    "detect": "pipeline", "detect_on_distances": "pipeline", "DetectionResult": "results",
+    "resolve_parameters": "parameters", "Parameters": "parameters", "PerSample": "parameters", "PAPER": "parameters",
 }
 
 
@@ -54,6 +55,9 @@ __all__ = [
     "IntrinsymError",
     "Mesh",
     "MeshTopology",
+    "PAPER",
+    "Parameters",
+    "PerSample",
     "Region2D",
     "Samples",
     "Segmentation",

@@ -12,14 +12,13 @@ from ._log import logger, progress
 from ._resources import check_memory
 from ._rng import as_generator
 from .errors import InputError
-from .parameters import DEFAULTS, KIND_DEFAULTS, PAPER, resolve_parameters
-from .parameters import check_parameters as _check_parameters
+from .parameters import AUTO, DEFAULTS, KIND_DEFAULTS, PAPER, Parameters, PerSample, resolve_parameters
 from .parameters import numpydoc as _parameters_numpydoc
 from .results import DetectionResult
 from .scales.stage import pair_signatures, scale_clusters
 from .symmetries.stage import scm_of_scale, symmetries_of_scale, with_maps
 
-__all__ = ["DEFAULTS", "KIND_DEFAULTS", "PAPER", "detect", "resolve_parameters"]
+__all__ = ["AUTO", "DEFAULTS", "KIND_DEFAULTS", "PAPER", "Parameters", "PerSample", "detect", "resolve_parameters"]
 
 def scales_and_symmetries(D, positions, voting, p, gen, timings, h):
     """Sec. 5 and 6 on arrays: profiles, SSM, scale clusters, then an SCM per scale; each symmetry's maps."""
@@ -109,7 +108,7 @@ def detect(shape, *, n_samples: int | None = None, rng=None, distance_method: st
 
     Defaults that differ from the paper, each measured (docs/decisions.md, "The defaults and
     their measurements"; BENCHMARKS.md): ``tol``
-    0.5 h (paper 0); ``p_e``/``p_t`` as pairs per sample (0.025 n per set;
+    0.5 h (paper 0); ``p_e``/``p_t`` ``"auto"``: pairs per sample (0.025 n per set;
     4 n in 2D, 3 n in 3D) instead of fractions of N; ``min_width`` 3 h (no
     guard in the paper); alpha drawn by distance signature or width in 2D,
     by a farthest-point sweep of each point's distance-histogram twins in 3D
@@ -147,10 +146,9 @@ def detect(shape, *, n_samples: int | None = None, rng=None, distance_method: st
     from .distances import intrinsic_distances, prepared
     from .sampling import sample_shape
 
-    p = resolve_parameters(shape.kind, **parameters)
-    _check_parameters(p)
-    gen = as_generator(rng)
     n = n_samples if n_samples is not None else shape.default_samples
+    p = resolve_parameters(shape.kind, n_samples=n, **parameters)
+    gen = as_generator(rng)
     check_memory(n, 3, "detection")
     timings = {}
     t0 = time.perf_counter()
@@ -188,8 +186,7 @@ def detect_on_distances(shape, samples, dist, *, rng=None, **parameters) -> Dete
         raise InputError("dist.matrix must hold finite non-negative distances")
     if not np.allclose(D, D.T, rtol=1e-9, atol=1e-12 * float(D.max(initial=0.0))):
         raise InputError("dist.matrix must be symmetric (d(x, y) = d(y, x))")
-    p = resolve_parameters(shape.kind, **parameters)
-    _check_parameters(p)
+    p = resolve_parameters(shape.kind, n_samples=n, **parameters)
     with threadpool_limits(limits=1, user_api="blas"):
         return _detect_on_distances(shape, n, samples, dist, p, as_generator(rng), {"distances": 0.0},
                                     time.perf_counter())
@@ -202,10 +199,7 @@ def _detect_on_distances(shape, n, samples, dist, p, gen, timings, t0):
     D = np.asarray(dist.matrix)
     h = samples.spacing
     t = time.perf_counter()
-    N = n * (n - 1) / 2
-    p_t = p["p_t"] if p["p_t"] is not None else min(1.0, p["pairs_per_sample"] * n / N)
-    p_e = p["p_e"] if p["p_e"] is not None else min(1.0, p["set_pairs_per_sample"] * n / N)
-    voting = vote(D, eps_d=p["eps_d"], p_e=p_e, p_t=p_t, min_width=p["min_width"] * h,
+    voting = vote(D, eps_d=p["eps_d"], p_e=p["p_e"], p_t=p["p_t"], min_width=p["min_width"] * h,
                   tol=p["tol"] * h, scheme=p["voting_scheme"], max_rounds=p["max_rounds"],
                   alpha_sampling=p["alpha_sampling"],
                   fresh_alpha=p["fresh_alpha"],

@@ -53,7 +53,7 @@ def _stages(kind: str) -> None:
 
     from .distances import DistanceMatrix
     from .outputs import write_result
-    from .parameters import KIND_DEFAULTS, DEFAULTS
+    from .parameters import KIND_DEFAULTS
     from .pipeline import detect_on_distances
     from .sampling import sample_shape
 
@@ -63,7 +63,7 @@ def _stages(kind: str) -> None:
     positions = np.asarray(samples.positions, np.float64)
     D = np.ascontiguousarray(cdist(positions, positions))
     dist = DistanceMatrix(matrix=D, method="euclidean", diameter=float(D.max()), seconds=0.0)
-    cap = KIND_DEFAULTS.get(kind, {}).get("ssm_max_pairs", DEFAULTS["ssm_max_pairs"])
+    cap = KIND_DEFAULTS[kind]["ssm_max_pairs"]
     # the cap's path (the SSM of a subset, the rest by nearest profile), as at 3,000 samples
     extra = {"ssm_max_pairs": 100} if cap else {}
     result = detect_on_distances(shape, samples, dist, rng=gen, **extra)

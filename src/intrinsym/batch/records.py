@@ -37,14 +37,14 @@ class BatchSettings:
 
     def check(self) -> None:
         """Validate once, before any task runs: the same errors ``intrinsym detect`` gives."""
-        from ..parameters import KIND_DEFAULTS, check_parameters, resolve_parameters
+        from ..parameters import KIND_DEFAULTS, resolve_parameters
 
         if self.n_samples is not None and (not isinstance(self.n_samples, int) or self.n_samples < 1):
             raise InputError(f"n_samples must be a positive integer or None, got {self.n_samples!r}")
         if not isinstance(self.seed, int) or self.seed < 0:
             raise InputError(f"the seed must be a non-negative integer, got {self.seed!r}")
         for kind in KIND_DEFAULTS:
-            check_parameters(resolve_parameters(kind, **self.parameters))
+            resolve_parameters(kind, **self.parameters)
 
     def as_json(self) -> dict:
         return json.loads(json.dumps(asdict(self), default=str))

@@ -5,7 +5,8 @@ from __future__ import annotations
 import argparse
 
 from .._version import __version__
-from ..parameters import BY_NAME as _BY_NAME, FLAG_PARAMETERS as _FLAG_PARAMETERS, flag_help as _flag_help
+from ..parameters import AUTO, BY_NAME as _BY_NAME, FLAG_PARAMETERS as _FLAG_PARAMETERS, PerSample
+from ..parameters import flag_help as _flag_help
 
 
 class _Parser(argparse.ArgumentParser):
@@ -39,6 +40,24 @@ def _float(text: str) -> float:
         raise argparse.ArgumentTypeError(f"expected a number, got {text!r}") from None
 
 
+def _pairs(text: str):
+    """``auto``, a fraction of the pairs, or ``kn``: k pairs per sample (:class:`~intrinsym.parameters.PerSample`)."""
+    if text == AUTO:
+        return AUTO
+    try:
+        return PerSample(float(text[:-1])) if text.endswith("n") else float(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected auto, a fraction or kn (k pairs per sample), got {text!r}") from None
+
+
+def _or_auto(convert):
+    """``convert``, but ``auto`` stays (the kind's default)."""
+    def parse(text: str):
+        return AUTO if text == AUTO else convert(text)
+    parse.__name__ = convert.__name__  # argparse names the type in its message
+    return parse
+
+
 def _overwrite_option(p: argparse.ArgumentParser, what: str) -> None:
     p.add_argument("--overwrite", action="store_true", help=f"replace {what} (otherwise an error)")
 
@@ -57,11 +76,16 @@ def _detection_options(p: argparse.ArgumentParser, *, batch: bool = False) -> No
     g = p.add_argument_group("parameters (defaults: intrinsym.pipeline.DEFAULTS; --paper: the paper's values)")
     g.add_argument("--paper", action="store_true",
                    help="start from the paper's literal values (intrinsym.pipeline.PAPER) instead of the defaults")
-    convert = {float: _float, int: _positive_int}
+    convert = {float: _float, int: _positive_int, PerSample: _pairs}
     for name in _FLAG_PARAMETERS:  # each from intrinsym.parameters' table
         q = _BY_NAME[name]
-        takes = (dict(action="store_false" if q.default else "store_true") if q.type is bool
-                 else dict(type=convert.get(q.type), choices=q.choices or None))
+        auto = q.default == AUTO and q.type is not PerSample  # _pairs takes auto itself
+        if q.type is bool:
+            takes = dict(action="store_false" if q.default else "store_true")
+        elif q.choices:
+            takes = dict(choices=q.choices + ((AUTO,) if auto else ()))
+        else:
+            takes = dict(type=_or_auto(convert[q.type]) if auto else convert[q.type])
         # a flag not given leaves the default (or the --paper value) in place
         g.add_argument(q.flag, dest=name, default=argparse.SUPPRESS, help=_flag_help(name), **takes)
     _distance_options(p, cores=not batch)

@@ -48,7 +48,8 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from ..errors import InputError
-from .mesh import BARYCENTRIC_MIN, Mesh, _connected_components
+from .mesh import BARYCENTRIC_MIN, Mesh
+from .topology import _connected_components
 
 __all__ = ["Bridges", "Preparation", "PREPARE_DEFAULTS", "Volume", "check_prepare_options", "component_gaps",
            "prepare_mesh", "split_nonmanifold", "voxel_solid"]

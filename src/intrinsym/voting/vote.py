@@ -306,6 +306,11 @@ def vote(D: np.ndarray, *, eps_d: float = 0.03, p_e: float = 0.00003, p_t: float
          as_map: bool = False, map_agreement: float = 0.9, sweep=None, rng=None) -> Voting:
     """Symmetric point pairs of a distance matrix by randomised voting (Sec. 4).
 
+    Every keyword defaults to the paper's literal reading (``intrinsym.parameters.PAPER``, lengths
+    here in distance units): on arrays this is the paper's algorithm. :func:`intrinsym.detect` passes
+    its own measured defaults (``DEFAULTS``, with ``min_width``, ``tol`` and ``beta_radius`` times h,
+    ``p_e``/``p_t`` resolved per sample); tests/test_parameters.py checks the two tables agree.
+
     Parameters
     ----------
     D : (n, n) symmetric intrinsic distance matrix.
