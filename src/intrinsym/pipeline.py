@@ -224,6 +224,14 @@ def _detect_on_distances(shape, n, samples, dist, p, gen, timings, t0):
         if not scales:
             logger.warning("no symmetry has a consistent map: the compact result is empty (raw_scales has %d "
                            "scales; compact=False reports them)", len(raw))
+    if p["self_maps"] and p["map_refine_radius"] > 0:
+        from .symmetries.refine import refine_scales
+
+        # the reported maps only: the compaction chose them on the maps as found (raw_scales keep those)
+        t = time.perf_counter()
+        scales = refine_scales(D, scales, radius=p["map_refine_radius"] * h, n_anchors=p["map_refine_anchors"],
+                               eps=p["eps_d"], tol=p["tol"] * h, L=float(D.max()))
+        timings["refine"] = time.perf_counter() - t
     timings["total"] = time.perf_counter() - t0
     logger.info("detected %d scales", len(scales))
     return DetectionResult(shape=shape.describe(), samples=samples, diameter=float(dist.diameter),

@@ -1,0 +1,109 @@
+"""Each reported map made more precise: every correspondence moved to the nearby image that best keeps
+its distances to the map's anchors (beyond the paper, whose output has no maps, Sec. 8).
+
+A map's voted correspondences are as precise as criterion (1)'s tolerance (``eps_d`` of the
+distance plus ``tol``), and its extended ones as the 32 anchors they were checked against: on TOSCA
+feature points (docs/decisions.md, "Refined maps") the single best map sent most misses 4-6 h from
+the true mate while a sample within a few h of its image kept the distances better. So, ``rounds``
+times: spread ``n_anchors`` of the map's sources a_k (farthest point), with their images f(a_k), and
+give each source x the sample y within ``radius`` of f(x) that minimises
+
+    mean_k |d(x, a_k) - d(y, f(a_k))|
+
+(f(x) itself included: a correspondence only moves to a better one). It is intrinsic-ICP in the
+space of the samples, on the distance matrix alone, so 2D regions, meshes and point clouds share it.
+The domain and coverage of a map do not change (the same sources); its confidence, distortion and
+involution error are measured again.
+"""
+
+from __future__ import annotations
+
+from dataclasses import replace
+
+import numpy as np
+from numba import njit
+
+from .._threads import in_blocks
+from .maps import SelfMap, _agreement, involution_error, map_distortion, spread
+
+__all__ = ["refine_map", "refine_scales"]
+
+#: Confidence anchors: as many as the maps' own (``map_anchors``) are checked against.
+_CONFIDENCE_ANCHORS = 32
+
+
+# fastmath: the sum over anchors vectorises (each source's sum is still computed alike on any thread count)
+@njit(cache=True, nogil=True, fastmath=True)
+def _refine_block(XA, YB, D, tgt, nbr, radius, out, lo, hi):
+    # XA[i] = d(x_i, a_k), YB[y] = d(y, f(a_k)): contiguous rows (D's columns A and B gathered once)
+    m = XA.shape[1]
+    for i in range(lo, hi):
+        y0 = tgt[i]
+        best = np.inf
+        arg = y0
+        for c in range(nbr.shape[1]):  # y0 itself first: a correspondence moves only to a strictly better one
+            y = nbr[y0, c]
+            if D[y0, y] > radius:  # nbr's rows are sorted by distance
+                break
+            s = 0.0
+            for k in range(m):
+                s += abs(XA[i, k] - YB[y, k])
+            if s < best:
+                best = s
+                arg = y
+        out[i] = arg
+
+
+def candidates(D: np.ndarray, radius: float, k: int = 192) -> np.ndarray:
+    """(n, k') int64: each sample's ``k`` nearest samples (itself first); the kernel keeps those within ``radius``."""
+    k = min(k, len(D))
+    part = np.argpartition(D, k - 1, axis=1)[:, :k]
+    order = np.argsort(np.take_along_axis(D, part, axis=1), axis=1, kind="stable")
+    return np.ascontiguousarray(np.take_along_axis(part, order, axis=1).astype(np.int64))
+
+
+def refine_map(D: np.ndarray, f: SelfMap, *, radius: float, nbr: np.ndarray, n_anchors: int = 128, rounds: int = 2,
+               eps: float, tol: float, L: float) -> SelfMap:
+    """``f`` with each correspondence moved within ``radius`` of its image to keep its anchor distances best.
+
+    ``nbr``: :func:`candidates` of ``D`` (shared by the maps of one shape); ``eps``, ``tol``:
+    criterion (1)'s, for the confidence measured again; ``L``: the diameter, for the scores.
+    """
+    src = np.ascontiguousarray(f.source, np.int64)
+    if len(src) < 2 or radius <= 0:
+        return f
+    tgt = np.ascontiguousarray(f.target, np.int64)
+    where = np.full(len(D), -1, np.int64)
+    where[src] = np.arange(len(src))
+    for _ in range(rounds):
+        A = np.ascontiguousarray(spread(D, src, n_anchors))
+        B = np.ascontiguousarray(tgt[where[A]])
+        XA = np.ascontiguousarray(D[np.ix_(src, A)])
+        YB = np.ascontiguousarray(D[:, B])
+        new = np.empty_like(tgt)
+        in_blocks(_refine_block, len(src), XA, YB, D, tgt, nbr, float(radius), new)
+        if np.array_equal(new, tgt):
+            break
+        tgt = new
+    if np.array_equal(tgt, f.target):
+        return f
+    A = np.ascontiguousarray(spread(D, src, _CONFIDENCE_ANCHORS))
+    B = np.ascontiguousarray(tgt[where[A]])
+    conf = _agreement(D, src, tgt, A, B, eps, tol) / len(A)
+    mean, p90 = map_distortion(D, src, tgt, L)
+    return replace(f, target=tgt, confidence=conf, voted=f.voted & (tgt == f.target), distortion_mean=mean,
+                   distortion_p90=p90, involution_error=involution_error(D, src, tgt, L))
+
+
+def refine_scales(D: np.ndarray, scales, *, radius: float, n_anchors: int, eps: float, tol: float, L: float):
+    """The scales with every symmetry's maps refined (:func:`refine_map`)."""
+    if radius <= 0 or not any(sym.maps for sc in scales for sym in sc.symmetries):
+        return tuple(scales)
+    nbr = candidates(D, radius)
+    out = []
+    for sc in scales:
+        syms = tuple(replace(sym, maps=tuple(refine_map(D, f, radius=radius, nbr=nbr, n_anchors=n_anchors, eps=eps,
+                                                         tol=tol, L=L) for f in sym.maps)) if sym.maps else sym
+                     for sym in sc.symmetries)
+        out.append(replace(sc, symmetries=syms))
+    return tuple(out)
