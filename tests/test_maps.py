@@ -10,7 +10,6 @@ from scipy.spatial.distance import cdist
 
 from intrinsym import InputError, read_result, transfer, write_result
 from intrinsym.symmetries.maps import consistent_involutions, involution_error, map_distortion, symmetry_maps
-from intrinsym.voting.criterion import filter_satisfying
 
 
 def _mirror_grid(nx=12, ny=8, seed=0):
