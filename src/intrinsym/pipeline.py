@@ -230,7 +230,7 @@ def _detect_on_distances(shape, n, samples, dist, p, gen, timings, t0):
         # the reported maps only: the compaction chose them on the maps as found (raw_scales keep those)
         t = time.perf_counter()
         scales = refine_scales(D, scales, radius=p["map_refine_radius"] * h, n_anchors=p["map_refine_anchors"],
-                               eps=p["eps_d"], tol=p["tol"] * h, L=float(D.max()))
+                               eps=p["eps_d"], tol=p["tol"] * h, L=float(D.max()), confidence_anchors=p["map_anchors"])
         timings["refine"] = time.perf_counter() - t
     timings["total"] = time.perf_counter() - t0
     logger.info("detected %d scales", len(scales))

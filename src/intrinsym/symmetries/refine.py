@@ -28,10 +28,6 @@ from .maps import SelfMap, _agreement, involution_error, map_distortion, spread
 
 __all__ = ["refine_map", "refine_scales"]
 
-#: Confidence anchors: as many as the maps' own (``map_anchors``) are checked against.
-_CONFIDENCE_ANCHORS = 32
-
-
 # fastmath: the sum over anchors vectorises (each source's sum is still computed alike on any thread count)
 @njit(cache=True, nogil=True, fastmath=True)
 def _refine_block(XA, YB, D, tgt, nbr, radius, out, lo, hi):
@@ -54,20 +50,24 @@ def _refine_block(XA, YB, D, tgt, nbr, radius, out, lo, hi):
         out[i] = arg
 
 
-def candidates(D: np.ndarray, radius: float, k: int = 192) -> np.ndarray:
-    """(n, k') int64: each sample's ``k`` nearest samples (itself first); the kernel keeps those within ``radius``."""
-    k = min(k, len(D))
+def candidates(D: np.ndarray, radius: float, k: int | None = None) -> np.ndarray:
+    """(n, k) int64: each sample's ``k`` nearest samples, nearest (itself) first; by default ``k`` is the
+    most samples any one has within ``radius``, so the kernel, which keeps those within it, misses none."""
+    if k is None:
+        k = int((D <= radius).sum(axis=1).max())
+    k = max(1, min(k, len(D)))
     part = np.argpartition(D, k - 1, axis=1)[:, :k]
     order = np.argsort(np.take_along_axis(D, part, axis=1), axis=1, kind="stable")
     return np.ascontiguousarray(np.take_along_axis(part, order, axis=1).astype(np.int64))
 
 
 def refine_map(D: np.ndarray, f: SelfMap, *, radius: float, nbr: np.ndarray, n_anchors: int = 128, rounds: int = 2,
-               eps: float, tol: float, L: float) -> SelfMap:
+               eps: float, tol: float, L: float, confidence_anchors: int = 32) -> SelfMap:
     """``f`` with each correspondence moved within ``radius`` of its image to keep its anchor distances best.
 
     ``nbr``: :func:`candidates` of ``D`` (shared by the maps of one shape); ``eps``, ``tol``:
-    criterion (1)'s, for the confidence measured again; ``L``: the diameter, for the scores.
+    criterion (1)'s, for the confidence measured again against ``confidence_anchors`` spread
+    correspondences (the maps' own ``map_anchors``); ``L``: the diameter, for the scores.
     """
     src = np.ascontiguousarray(f.source, np.int64)
     if len(src) < 2 or radius <= 0:
@@ -87,7 +87,7 @@ def refine_map(D: np.ndarray, f: SelfMap, *, radius: float, nbr: np.ndarray, n_a
         tgt = new
     if np.array_equal(tgt, f.target):
         return f
-    A = np.ascontiguousarray(spread(D, src, _CONFIDENCE_ANCHORS))
+    A = np.ascontiguousarray(spread(D, src, confidence_anchors))
     B = np.ascontiguousarray(tgt[where[A]])
     conf = _agreement(D, src, tgt, A, B, eps, tol) / len(A)
     mean, p90 = map_distortion(D, src, tgt, L)
@@ -95,7 +95,8 @@ def refine_map(D: np.ndarray, f: SelfMap, *, radius: float, nbr: np.ndarray, n_a
                    distortion_p90=p90, involution_error=involution_error(D, src, tgt, L))
 
 
-def refine_scales(D: np.ndarray, scales, *, radius: float, n_anchors: int, eps: float, tol: float, L: float):
+def refine_scales(D: np.ndarray, scales, *, radius: float, n_anchors: int, eps: float, tol: float, L: float,
+                  confidence_anchors: int = 32):
     """The scales with every symmetry's maps refined (:func:`refine_map`)."""
     if radius <= 0 or not any(sym.maps for sc in scales for sym in sc.symmetries):
         return tuple(scales)
@@ -103,7 +104,8 @@ def refine_scales(D: np.ndarray, scales, *, radius: float, n_anchors: int, eps: 
     out = []
     for sc in scales:
         syms = tuple(replace(sym, maps=tuple(refine_map(D, f, radius=radius, nbr=nbr, n_anchors=n_anchors, eps=eps,
-                                                         tol=tol, L=L) for f in sym.maps)) if sym.maps else sym
+                                                         tol=tol, L=L, confidence_anchors=confidence_anchors)
+                                              for f in sym.maps)) if sym.maps else sym
                      for sym in sc.symmetries)
         out.append(replace(sc, symmetries=syms))
     return tuple(out)
