@@ -136,6 +136,23 @@ def test_map_colours_tell_a_mirror_from_the_identity():
     assert (c >= 0.1 - 1e-12).all() and (c <= 0.95 + 1e-12).all()
 
 
+def test_result_json_text_is_that_json_with_flat_lists():
+    import json
+
+    from intrinsym.outputs.result_json import dumps
+
+    doc = {"format": "f", "shape": {"bbox": [1.5, 2], "empty": {}}, "scales": [
+        {"pairs": [[0, 1], [2, 3]], "symmetries": [{"map": [[0, 1]], "void": False, "parent": None}]}],
+        "none": [], "text": "a\"b"}
+    text = dumps(doc)
+    assert json.loads(text) == json.loads(json.dumps(doc, indent=1)) == doc
+    lines = text.splitlines()
+    assert ' "shape": {' in lines and '  "bbox": [1.5, 2],' in lines  # mappings indented, a line an entry
+    assert '   "pairs": [[0, 1], [2, 3]],' in lines  # lists of numbers on one line
+    assert '     "map": [[0, 1]],' in lines  # inside a list of mappings, one level deeper
+    assert len(lines) == 21
+
+
 def test_saved_result_reads_back_whole(tmp_path):
     from intrinsym.pipeline import detect
     from intrinsym.outputs import result_arrays, result_to_json, write_result

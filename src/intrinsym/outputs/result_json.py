@@ -34,29 +34,47 @@ def _py(x):
 
 def result_to_json(result) -> dict:
     s = result.samples
-    samples = {"positions": np.asarray(s.positions).tolist(), "spacing": s.spacing}
+    samples = {"positions": np.asarray(s.positions).tolist(), "spacing": float(s.spacing)}
     if s.vertex is not None:
         samples["vertex"] = np.asarray(s.vertex).tolist()
         samples["face"] = np.asarray(s.face).tolist()
-    timings = dict(result.timings)
-    return _py({
+    # the large parts are built from tolist() and plain numbers; only the small mappings are walked by _py
+    # (walking the lists again was a quarter of a 2D command's writing time)
+    return {
         "format": FORMAT,
-        "shape": result.shape,
-        "parameters": result.parameters,
+        "shape": _py(result.shape),
+        "parameters": _py(result.parameters),
         "samples": samples,
-        "diameter": result.diameter,
+        "diameter": float(result.diameter),
         "scales": _scales_json(result.scales),
         **({"raw_scales": _scales_json(result.raw_scales)} if result.raw_scales else {}),
-        "timings_s": timings,
-        "diagnostics": result.diagnostics,
-    })
+        "timings_s": _py(dict(result.timings)),
+        "diagnostics": _py(result.diagnostics),
+    }
+
+
+def dumps(doc) -> str:
+    """result.json's text: mappings and lists of mappings one entry a line, indented; every other list
+    (positions, pairs, maps) on one line. The same JSON as ``json.dumps(doc, indent=1)``, a fifth of its
+    size and written by the C encoder (indent=1 is the pure-Python one: 0.5 s of a 2D command)."""
+    def dump(x, pad):
+        inner = pad + " "
+        if isinstance(x, dict) and x:
+            return "{" + ",".join(f"\n{inner}{json.dumps(str(k))}: {dump(v, inner)}" for k, v in x.items()) \
+                + f"\n{pad}}}"
+        if isinstance(x, list) and x and isinstance(x[0], dict):
+            return "[" + ",".join(f"\n{inner}{dump(v, inner)}" for v in x) + f"\n{pad}]"
+        return json.dumps(x)
+
+    return dump(doc, "")
 
 
 def _scales_json(scales) -> list:
-    return [{"scale": sc.scale, "pairs": sc.pairs.tolist(),
-             "symmetries": [{"samples": sym.samples.tolist(), "void": bool(sym.void), "coverage": sym.coverage,
-                             **({"raw": [list(r) for r in sym.raw],
-                                 "parent": None if sym.parent is None else list(sym.parent)} if sym.raw else {}),
+    return [{"scale": float(sc.scale), "pairs": sc.pairs.tolist(),
+             "symmetries": [{"samples": sym.samples.tolist(), "void": bool(sym.void), "coverage": int(sym.coverage),
+                             **({"raw": [[int(v) for v in r] for r in sym.raw],
+                                 "parent": None if sym.parent is None else [int(v) for v in sym.parent]}
+                                if sym.raw else {}),
                              **_map_keys(sym)} for sym in sc.symmetries]} for sc in scales]
 
 
@@ -86,7 +104,7 @@ def _map_keys(sym) -> dict:
             "map_index": np.repeat(np.arange(len(maps)), [len(f.source) for f in maps]).tolist(),
             "map_confidence": [float(c) for f in maps for c in f.confidence],
             "map_voted": [bool(v) for f in maps for v in f.voted],
-            "map_distortion": [{k: (None if v != v else v) for k, v in f.quality().items()} for f in maps]}
+            "map_distortion": [{k: (None if v != v else float(v)) for k, v in f.quality().items()} for f in maps]}
 
 
 def _maps_of(s: dict) -> tuple:
@@ -228,7 +246,7 @@ def write_result(result, folder: str | os.PathLike, shape=None, *, extra=None, s
         doc = result_to_json(result)
         if segmentation is not None:
             doc["segmentation"] = segmentation.as_json()
-        (tmp / "result.json").write_text(json.dumps(doc, indent=1))
+        (tmp / "result.json").write_text(dumps(doc))
         np.savez_compressed(tmp / "result.npz", **arrays)
         if folder.is_dir() and not any(folder.iterdir()):
             folder.rmdir()
