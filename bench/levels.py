@@ -28,7 +28,9 @@ compact.
 
 Protocol: the compact result's values were chosen looking at TUNING only
 (2D Family of bell-1, crown-1, fork-1, Glas-1, key-1, octopus-1, pencil-1,
-spoon-1 and tree-1, seeds 0, 4-6; 2D Ballet poses T, seeds 0, 4-6; the
+spoon-1 and tree-1, seeds 0, 4-8, and of ten more classes (Bone-1, hammer-1,
+guitar-1, brick-01, watch-1, fountain-01, children-1, device0-1,
+cellular_phone-1, shoe-1), seeds 0, 4; 2D Ballet poses T, seeds 0, 4-8; the
 TOSCA cat 0, 1, 2 scene, seeds 0 and 4, and centaur 0, 1, 2, seeds 0 and 4;
 centaur0, seeds 0 and 1); its thresholds on the maps are eps_d (not tuned).
 fork-1 joined the tuning set after a first held-out run showed thin
@@ -46,8 +48,11 @@ from ._common import f2, progress, span, table
 
 GOAL = 0.5
 TUNING = {"2D": ["bell-1", "crown-1", "fork-1", "Glas-1", "key-1", "octopus-1", "pencil-1", "spoon-1", "tree-1"],
+          # added for the invariant parts (compact.py step 6), at seeds 0 and 4
+          "2D more": ["Bone-1", "hammer-1", "guitar-1", "brick-01", "watch-1", "fountain-01", "children-1",
+                      "device0-1", "cellular_phone-1", "shoe-1"],
           "2D Ballet": ["T"], "3D": [("cat", [0, 1, 2]), ("centaur", [0, 1, 2])], "single": ["3d/tosca/centaur0.off"],
-          "seeds": [0, 4, 5, 6], "3D seeds": [0, 4], "single seeds": [0, 1]}
+          "seeds": [0, 4, 5, 6, 7, 8], "3D seeds": [0, 4], "single seeds": [0, 1]}
 FAMILY = ["Heart-1", "apple-1", "bottle-01", "jar-1", "cup-1", "hat-1"]
 BALLET = [("wolf", [0, 1, 2]), ("dog", [0, 1, 2])]
 #: 3D Family: three copies of one pose (exactly isometric to each other)

@@ -77,9 +77,14 @@ def test_the_middle_objects_mirror_stays_its_own_level_inside_the_scenes():
         # its cluster), inside the scene's symmetry
         assert any(np.array_equal(s.samples, o) for o in OBJECTS) and s.parent == (0, 0)
     # without the clipping, the middle mirror's domain is the whole scene: a repeat of the scene level
-    out = _compact(raw, near=None)
+    out = _compact(raw, near=None, invariant=False)
     assert sorted(len(s.samples) for s in out[1].symmetries) == [30, 30]
     assert (1, 1) in out[0].symmetries[0].raw
+    # where the scene's mirror then swaps the outer objects' mirrors, the middle object comes back as the
+    # part the scene's mirror maps onto itself
+    out = _compact(raw, near=None)
+    assert sorted(len(s.samples) for s in out[1].symmetries) == [30, 30, 30]
+    assert any(np.array_equal(s.samples, OBJECTS[1]) and s.raw == ((0, 0), (1, 1)) for s in out[1].symmetries)
 
 
 def test_inconsistent_maps_and_void_symmetries_are_dropped():
@@ -96,7 +101,7 @@ def test_inconsistent_maps_and_void_symmetries_are_dropped():
 def test_alike_widths_are_one_level_and_the_hierarchy_follows_domains():
     raw = (_scale(60.0, _sym(np.arange(N), WHOLE)), _scale(15.0, _sym(OBJECTS[0], _own(0))),
            _scale(12.0, _sym(OBJECTS[2], _own(2))))
-    out = _compact(raw, level_ratio=1.3)
+    out = _compact(raw, level_ratio=1.3, invariant=False)
     assert len(out) == 2 and [s.raw for s in out[1].symmetries] == [((1, 0),), ((2, 0),)]
     assert out[1].scale == pytest.approx(np.median(D[out[1].pairs[:, 0], out[1].pairs[:, 1]]))
     assert len(_compact(raw, level_ratio=1.2)) == 3
@@ -197,15 +202,42 @@ def test_one_objects_mirror_is_carried_by_the_scenes_map_to_the_object_it_maps_t
     # object 0's own mirror found, object 2's not: the scene's mirror g maps object 0 onto object 2, so
     # g f g^-1 (y -> 149 - y) is object 2's own mirror
     raw = (_scale(60.0, _sym(np.arange(N), WHOLE)), _scale(15.0, _sym(OBJECTS[0], _own(0))))
-    out = _compact(raw, near=0.5)
+    out = _compact(raw, near=0.5, invariant=False)
     assert len(out) == 2 and len(out[1].symmetries) == 2
     carried = next(s for s in out[1].symmetries if s.samples[0] == 60)
     np.testing.assert_array_equal(carried.samples, OBJECTS[2])
     np.testing.assert_array_equal(carried.map.target, 149 - carried.map.source)
     assert carried.map.distortion_p90 == 0 and carried.parent == (0, 0) and carried.raw == ((1, 0),)
     # the middle object is mapped onto itself, not apart: nothing is carried there; and not when asked not to
-    assert not any(np.isin(s.samples, OBJECTS[1]).any() for s in out[1].symmetries)
-    assert len(_compact(raw, near=0.5, transport=False)[1].symmetries) == 1
+    alone = _compact(raw, near=0.5, invariant=False)
+    assert not any(np.isin(s.samples, OBJECTS[1]).any() for s in alone[1].symmetries)
+    assert len(_compact(raw, near=0.5, transport=False, invariant=False)[1].symmetries) == 1
+
+
+def test_the_part_a_permutation_of_objects_maps_onto_itself_is_one_more_object():
+    # the scene's mirror swaps objects 0 and 2, each with its own mirror: it permutes objects, and the
+    # middle object, which it maps onto itself at their width, gets the scene's mirror restricted to it
+    # (found in no scale of its own: its pairs are the scene's)
+    raw = (_scale(60.0, _sym(np.arange(N), WHOLE)), _scale(15.0, _sym(OBJECTS[0], _own(0)), _sym(OBJECTS[2], _own(2))))
+    out = _compact(raw, near=0.5)
+    assert [len(sc.symmetries) for sc in out] == [1, 3]
+    middle = next(s for s in out[1].symmetries if s.samples[0] == 30)
+    np.testing.assert_array_equal(middle.samples, OBJECTS[1])
+    np.testing.assert_array_equal(middle.map.target, 89 - middle.map.source)
+    assert middle.map.distortion_p90 == 0 and middle.parent == (0, 0) and middle.raw == ((0, 0),)
+    assert [len(sc.symmetries) for sc in _compact(raw, near=0.5, invariant=False)] == [1, 2]
+    # no two objects swapped (one object's mirror only, transport off): no permutation, nothing added
+    one = (raw[0], _scale(15.0, _sym(OBJECTS[0], _own(0))))
+    assert [len(sc.symmetries) for sc in _compact(one, near=0.5, transport=False)] == [1, 1]
+    # the part is where the mirror moves samples at most twice the swapped ones' width: swapping the ends
+    # 0-9 and 80-89 (own mirrors of median width 5) leaves 40-49 (|x - (89 - x)| <= 10), not the middle 30
+    ends = [np.arange(10), np.arange(80, 90)]
+    narrow = (raw[0], _scale(15.0, *[_sym(e, _map(e, e[::-1])) for e in ends]))
+    out = _compact(narrow, near=0.5, transport=False, min_part=5)
+    assert [len(sc.symmetries) for sc in out] == [1, 3]
+    np.testing.assert_array_equal(out[1].symmetries[2].samples, np.arange(40, 50))
+    # and nothing when that part has fewer than min_part samples
+    assert [len(sc.symmetries) for sc in _compact(narrow, near=0.5, transport=False, min_part=11)] == [1, 2]
 
 
 def test_a_symmetry_is_carried_by_its_parents_maps_only():

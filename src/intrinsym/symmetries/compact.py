@@ -50,7 +50,14 @@ torso and legs). The self-maps (:mod:`.maps`) say what each symmetry is, so:
    map to another copy is that copy's own mirror, where the voting or the
    SCM missed it. Kept at f's level when it is a consistent map and B holds
    no symmetry yet (IoU below a half with every one).
-6. **Containment.** Each symmetry names the smallest symmetry with a larger
+6. **Invariant parts.** Where the map g of a symmetry swaps two symmetries it
+   holds at one level (the scene's mirror swapping the outer copies, each
+   with its own mirror), g permutes objects, and a part of the rest of its
+   domain that g maps onto itself at their width is one more object, g
+   there its own symmetry: the middle copy of a Family scene, whose mirror
+   is the scene's restricted to it, so that its pairs land in the scene's
+   cluster and no scale holds it alone.
+7. **Containment.** Each symmetry names the smallest symmetry with a larger
    domain that holds 80% of its own (``parent``): the hierarchy the paper
    draws (group, object, limb). By domains, not by scales: the body's mirror
    holds the legs' maps, whose widths d(x, f(x)) are the larger.
@@ -352,7 +359,7 @@ def _fold(D, entries, h):
 def compact_scales(D: np.ndarray, scales, *, h: float, max_distortion: float, max_involution: float,
                    repeat_iou: float = 0.8, level_ratio: float = 1.3,
                    sibling_width: float = 2.0, near: float | None = 4.0,
-                   min_part: int | None = 20, transport: bool = True) -> tuple[Scale, ...]:
+                   min_part: int | None = 20, transport: bool = True, invariant: bool = True) -> tuple[Scale, ...]:
     """The compact scales (see the module's text) of raw ``scales`` (largest first, with maps).
 
     Parameters
@@ -370,6 +377,8 @@ def compact_scales(D: np.ndarray, scales, *, h: float, max_distortion: float, ma
         symmetries of their own (None: never split).
     transport : carry each symmetry by the maps of the smallest larger one that holds it onto the parts
         they map it to (step 5).
+    invariant : where a symmetry's map swaps two of the symmetries it holds, the parts of the rest it maps
+        onto themselves at their width are symmetries of that level too (step 6; needs ``min_part``).
 
     Returns
     -------
@@ -408,6 +417,8 @@ def compact_scales(D: np.ndarray, scales, *, h: float, max_distortion: float, ma
             levels.append([sc.scale, entries, [sc]])
     if transport:
         _transport(D, levels, h, max_distortion, max_involution, L)
+    if invariant and min_part:
+        _invariant_parts(D, levels, h, max_distortion, max_involution, L, sibling_width, min_part)
     return _scales_of(D, levels, h, scales)
 
 
@@ -449,6 +460,75 @@ def _transport(D, levels, h, max_distortion, max_involution, L):
                 if consistent(m, max_distortion, max_involution) and width(D, m) > STILL * h:
                     dom = np.union1d(src, tgt)
                     levels[k][1].append(_Entry(dom, [m], [m.image(n)], e.coverage, e.raw))
+
+
+def _parent_of(e, larger):
+    """The smallest symmetry of ``larger`` (entries of larger levels) that holds ``e``, or None."""
+    holders = [p for p in larger if _inside(e.domain, p.domain) >= INSIDE]
+    return min(holders, key=lambda p: len(p.domain)) if holders else None
+
+
+def _invariant_parts(D, levels, h, max_distortion, max_involution, L, sibling_width, min_part):
+    """The parts a permutation of objects maps onto themselves, as symmetries at its objects' level (step 6).
+
+    When a symmetry's map g swaps two of the symmetries it holds at one
+    level (the scene's mirror swapping the outer copies, each with its own
+    mirror), g is a permutation of objects, and where it maps a part of the
+    rest of its domain onto itself at the objects' width, that part is one
+    more object and g there its own symmetry: the middle copy of a Family
+    scene, whose mirror is the scene's restricted to it (its pairs land in
+    the scene's cluster, so no scale holds it alone). A part is a connected
+    group (samples within ``LINK`` spacings) of the parent's domain outside
+    the children and their images whose rows move at most ``sibling_width``
+    times the swapped children's width; kept when g maps ``INSIDE`` of it
+    into itself, it has ``min_part`` samples and a size within
+    ``sibling_width`` of the swapped ones', no symmetry holds it yet (IoU
+    below a half) and the restricted map is consistent and moves samples.
+    """
+    from scipy.sparse.csgraph import connected_components
+
+    n = len(D)
+    for k in range(1, len(levels)):
+        larger = [p for lev in levels[:k] for p in lev[1]]
+        families: dict = {}
+        for e in levels[k][1]:
+            p = _parent_of(e, larger)
+            if p is not None:
+                families.setdefault(id(p), (p, []))[1].append(e)
+        for p, children in list(families.values()):
+            g = p.images[0]
+
+            def image(a):
+                y = g[a]
+                return np.unique(y[y >= 0])
+
+            swapped = [a for a in children if any(b is not a and _iou(image(a.domain), b.domain) >= HALF
+                                                  for b in children)]
+            if not swapped:
+                continue
+            taken = np.concatenate([a.domain for a in children] + [image(a.domain) for a in children])
+            rest = p.domain[~np.isin(p.domain, taken) & (g[p.domain] >= 0)]
+            reach = sibling_width * max(width(D, a.maps[0]) for a in swapped)
+            rest = rest[D[rest, g[rest]] <= reach]
+            if len(rest) < min_part:
+                continue
+            _, comp = connected_components(D[np.ix_(rest, rest)] <= LINK * h, directed=False)
+            size = np.mean([len(a.domain) for a in swapped])
+            for c in np.unique(comp):
+                part = rest[comp == c]
+                if not (len(part) >= min_part and size <= sibling_width * len(part)
+                        and len(part) <= sibling_width * size and np.isin(g[part], part).mean() >= INSIDE):
+                    continue
+                if any(_iou(part, o.domain) >= HALF for lev in levels for o in lev[1]):
+                    continue
+                m0 = p.maps[0]
+                sel = np.isin(m0.source, part) & np.isin(m0.target, part)
+                if sel.sum() < 2:
+                    continue
+                m = _restricted(D, m0, sel, part, L)
+                if consistent(m, max_distortion, max_involution) and width(D, m) > STILL * h:
+                    levels[k][1].append(_Entry(np.union1d(m.source, m.target), [m], [m.image(n)], p.coverage,
+                                               p.raw))
 
 
 def _scales_of(D, levels, h, scales) -> tuple[Scale, ...]:
