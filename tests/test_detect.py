@@ -35,8 +35,24 @@ def test_result_structure(scene):
         assert ((sc.pairs >= 0) & (sc.pairs < n)).all()
         for s in sc.symmetries:
             assert s.void == (s.coverage < 0.1 * len(sc.points))
-    assert set(res.timings) >= {"distances", "voting", "ssm", "scm", "maps", "compact", "total"}
-    _check_compact(res)
+    assert set(res.timings) >= {"distances", "voting", "ssm", "scm", "maps", "compact", "refine", "total"}
+    # the compaction's promises hold of the maps as found; the refinement (on by default) then moves
+    # images only: the same scales, domains and sources, each image within two radii of the found one
+    found = detect(scene, n_samples=300, rng=0, cache=False, map_refine_radius=0.0)
+    _check_compact(found)
+    D = np.linalg.norm(res.samples.positions[:, None] - res.samples.positions[None], axis=2)  # <= geodesic
+    radius = res.parameters["map_refine_radius"] * res.samples.spacing
+    assert len(res.scales) == len(found.scales)
+    moved = 0
+    for a, b in zip(res.scales, found.scales):
+        assert len(a.symmetries) == len(b.symmetries)
+        for s, t in zip(a.symmetries, b.symmetries):
+            np.testing.assert_array_equal(s.samples, t.samples)
+            for f, g in zip(s.maps, t.maps, strict=True):
+                np.testing.assert_array_equal(f.source, g.source)
+                assert (D[f.target, g.target] <= 2 * radius + 1e-9).all()  # two rounds, each within it
+                moved += int((f.target != g.target).sum())
+    assert moved > 0
 
 
 def _check_compact(res):

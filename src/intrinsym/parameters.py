@@ -205,8 +205,8 @@ PARAMETERS = (
               check=CLOSED_FRACTION),
     Parameter("map_reach", "shape", "maps", "'shape': each map also beyond its domain where it stays "
               "consistent; 'domain': not", choices=("shape", "domain")),
-    Parameter("map_refine_radius", 0.0, "maps", "each reported map's correspondences move to the image within "
-              "this many h that best keeps their distances to the anchors (0: off; 6 measured, not yet held out)",
+    Parameter("map_refine_radius", 6.0, "maps", "each reported map's correspondences move to the image within "
+              "this many h that best keeps their distances to the anchors (0: off)",
               check=NON_NEGATIVE),
     Parameter("map_refine_anchors", 128, "maps", "anchors of that refinement", check=COUNT),
     # the compact result (beyond the paper)
