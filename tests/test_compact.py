@@ -250,3 +250,26 @@ def test_a_symmetry_is_carried_by_its_parents_maps_only():
     out = _compact(raw, near=0.5)
     assert [len(sc.symmetries) for sc in out] == [1, 1, 1]
     assert out[2].symmetries[0].parent == (1, 0)
+
+
+def test_repeats_left_after_the_maps_are_refined_are_merged():
+    from dataclasses import replace
+
+    from intrinsym.symmetries.compact import merge_repeats
+
+    # the scene's mirror reported twice (IoU 80/90, the same map on the common rows), object 0's mirror
+    # inside the second: the second goes into the first, its raw listed there, the child's parent follows
+    inner = np.arange(5, 85)
+    scales = (_scale(60.0, replace(_sym(np.arange(N), WHOLE), raw=((0, 0),))),
+              _scale(20.0, replace(_sym(inner, _map(inner, 89 - inner)), raw=((3, 0),), parent=(0, 0))),
+              _scale(15.0, replace(_sym(OBJECTS[0], _own(0)), raw=((5, 1),), parent=(1, 0))))
+    out = merge_repeats(D, scales, h=1.0)
+    assert [len(sc.symmetries) for sc in out] == [1, 1]
+    assert out[0].symmetries[0].raw == ((0, 0), (3, 0))
+    assert out[1].symmetries[0].parent == (0, 0) and out[1].scale == 15.0
+    np.testing.assert_array_equal(out[1].points, OBJECTS[0])
+    # a map of the same domain that is another isometry (a shift of the objects) is no repeat
+    shift = _map(np.arange(60), np.arange(30, 90))
+    other = (scales[0], _scale(20.0, replace(_sym(np.arange(N), shift), raw=((3, 0),))))
+    assert [len(sc.symmetries) for sc in merge_repeats(D, other, h=1.0)] == [1, 1]
+    assert merge_repeats(D, scales[:1], h=1.0) == scales[:1]

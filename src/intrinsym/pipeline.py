@@ -231,6 +231,11 @@ def _detect_on_distances(shape, n, samples, dist, p, gen, timings, t0):
         t = time.perf_counter()
         scales = refine_scales(D, scales, radius=p["map_refine_radius"] * h, n_anchors=p["map_refine_anchors"],
                                eps=p["eps_d"], tol=p["tol"] * h, L=float(D.max()), confidence_anchors=p["map_anchors"])
+        if p["compact"]:
+            from .symmetries.compact import merge_repeats
+
+            # refined maps can show two reported symmetries to be one isometry: the compaction's test again
+            scales = merge_repeats(D, scales, h=h, repeat_iou=p["repeat_iou"])
         timings["refine"] = time.perf_counter() - t
     timings["total"] = time.perf_counter() - t0
     logger.info("detected %d scales", len(scales))

@@ -69,6 +69,8 @@ of shape.
 
 from __future__ import annotations
 
+from dataclasses import replace
+
 import numpy as np
 
 from ..results import Scale, Symmetry
@@ -565,4 +567,64 @@ def _scales_of(D, levels, h, scales) -> tuple[Scale, ...]:
     return tuple(result)
 
 
-__all__ = ["compact_scales", "consistent", "explained", "extent"]
+def merge_repeats(D: np.ndarray, scales, *, h: float, repeat_iou: float = 0.8) -> tuple[Scale, ...]:
+    """The scales with every symmetry that repeats an earlier one (larger scales first) merged into it.
+
+    A repeat: domains at IoU >= ``repeat_iou`` and the maps of one making at
+    least half of the other's rows, either way (within ``SAME`` spacings).
+    The compaction merges repeats as it meets them, on the maps as found;
+    refined maps (:mod:`.refine`) can show two symmetries to be one isometry
+    (TOSCA david0 and SCAPE mesh000, seed 1: three such pairs each), so this
+    runs again on the maps as reported. The earlier one keeps its maps and
+    lists the other's raw symmetries; ``parent`` indices follow.
+    """
+    n = len(D)
+    kept: list = []  # (k, j, symmetry, images)
+    into: dict = {}
+    for k, sc in enumerate(scales):
+        for j, sym in enumerate(sc.symmetries):
+            images = [m.image(n) for m in sym.maps]
+            for k2, j2, other, other_images in kept:
+                if _iou(sym.samples, other.samples) < repeat_iou or not sym.maps or not other.maps:
+                    continue
+                ab = np.mean([explained(D, other_images, m, h) for m in sym.maps])
+                ba = np.mean([explained(D, images, m, h) for m in other.maps])
+                if max(ab, ba) >= REPEAT_AGREE:
+                    into[(k, j)] = (k2, j2)
+                    break
+            else:
+                kept.append((k, j, sym, images))
+    if not into:
+        return tuple(scales)
+    raw = {(k, j): list(s.raw) for k, j, s, _ in kept}
+    for key, home in into.items():
+        raw[home] += list(scales[key[0]].symmetries[key[1]].raw)
+    new_index: dict = {}
+    for k, sc in enumerate(scales):
+        left = [j for j in range(len(sc.symmetries)) if (k, j) not in into]
+        for j in left:
+            new_index[(k, j)] = (k, left.index(j))
+    order = sorted({k for k, _ in new_index.values()})
+    new_index = {key: (order.index(k), j) for key, (k, j) in new_index.items()}
+    for key, home in into.items():
+        new_index[key] = new_index[home]
+    out = []
+    for k, sc in enumerate(scales):
+        syms = []
+        for j, sym in enumerate(sc.symmetries):
+            if (k, j) in into:
+                continue
+            parent = None if sym.parent is None else new_index.get(tuple(sym.parent))
+            syms.append(replace(sym, raw=tuple(dict.fromkeys(tuple(r) for r in raw[(k, j)])),
+                                parent=None if parent == new_index[(k, j)] else parent))
+        if not syms:
+            continue
+        points = np.unique(np.concatenate([s.samples for s in syms]))
+        labels = np.full(len(points), -1, np.int64)
+        for j, sym in enumerate(syms):  # as _scales_of: a shared point shows the later, smaller symmetry
+            labels[np.searchsorted(points, sym.samples)] = j
+        out.append(replace(sc, points=points, labels=labels, symmetries=tuple(syms)))
+    return tuple(out)
+
+
+__all__ = ["compact_scales", "consistent", "explained", "extent", "merge_repeats"]
