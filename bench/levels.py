@@ -215,15 +215,13 @@ def repeats(D, res, iou_min: float = 0.8, agree: float = 0.5) -> int:
 
 def variants(shape, res, D=None) -> dict:
     """The compact scales again from the same raw scales with each of FRAGILE scaled by each of FACTORS."""
-    from intrinsym.symmetries.compact import compact_scales
+    from intrinsym.symmetries.stage import reported_scales
 
     D = _distances(shape, res) if D is None else D
     p = res.parameters
 
-    def again(q):
-        return compact_scales(D, res.raw_scales, h=res.samples.spacing, max_distortion=q["map_max_distortion"],
-                              max_involution=q["map_max_involution"], repeat_iou=q["repeat_iou"],
-                              level_ratio=q["level_ratio"], near=q["domain_near"])
+    def again(q):  # as the detector reports them: compacted, maps refined, repeats merged
+        return reported_scales(D, res.raw_scales, {**p, **q}, h=res.samples.spacing)
 
     same = again(p)  # the defaults again: the distances are the run's own
     assert [[s.samples.tolist() for s in sc.symmetries] for sc in same] == \

@@ -16,7 +16,7 @@ from .parameters import AUTO, DEFAULTS, KIND_DEFAULTS, PAPER, Parameters, PerSam
 from .parameters import numpydoc as _parameters_numpydoc
 from .results import DetectionResult
 from .scales.stage import pair_signatures, scale_clusters
-from .symmetries.stage import scm_of_scale, symmetries_of_scale, with_maps
+from .symmetries.stage import reported_scales, scm_of_scale, symmetries_of_scale, with_maps
 
 __all__ = ["AUTO", "DEFAULTS", "KIND_DEFAULTS", "PAPER", "Parameters", "PerSample", "detect", "resolve_parameters"]
 
@@ -213,30 +213,7 @@ def _detect_on_distances(shape, n, samples, dist, p, gen, timings, t0):
     profiles, scale_labels, scales = scales_and_symmetries(D, np.asarray(samples.positions), voting, p, gen,
                                                            timings, h=h)
     raw = scales
-    if p["compact"]:
-        from .symmetries.compact import compact_scales
-
-        t = time.perf_counter()
-        scales = compact_scales(D, raw, h=h, max_distortion=p["map_max_distortion"],
-                                max_involution=p["map_max_involution"], repeat_iou=p["repeat_iou"],
-                                level_ratio=p["level_ratio"], near=p["domain_near"])
-        timings["compact"] = time.perf_counter() - t
-        if not scales:
-            logger.warning("no symmetry has a consistent map: the compact result is empty (raw_scales has %d "
-                           "scales; compact=False reports them)", len(raw))
-    if p["self_maps"] and p["map_refine_radius"] > 0:
-        from .symmetries.refine import refine_scales
-
-        # the reported maps only: the compaction chose them on the maps as found (raw_scales keep those)
-        t = time.perf_counter()
-        scales = refine_scales(D, scales, radius=p["map_refine_radius"] * h, n_anchors=p["map_refine_anchors"],
-                               eps=p["eps_d"], tol=p["tol"] * h, L=float(D.max()), confidence_anchors=p["map_anchors"])
-        if p["compact"]:
-            from .symmetries.compact import merge_repeats
-
-            # refined maps can show two reported symmetries to be one isometry: the compaction's test again
-            scales = merge_repeats(D, scales, h=h, repeat_iou=p["repeat_iou"])
-        timings["refine"] = time.perf_counter() - t
+    scales = reported_scales(D, raw, p, h=h, timings=timings)
     timings["total"] = time.perf_counter() - t0
     logger.info("detected %d scales", len(scales))
     return DetectionResult(shape=shape.describe(), samples=samples, diameter=float(dist.diameter),

@@ -5,10 +5,11 @@ from __future__ import annotations
 
 import numpy as np
 
+from .._log import logger
 from ..clustering.policy import cluster_nested
 from ..results import Scale, Symmetry
 
-__all__ = ["scm_of_scale", "symmetries_of_scale", "with_maps"]
+__all__ = ["reported_scales", "scm_of_scale", "symmetries_of_scale", "with_maps"]
 
 
 def scm_of_scale(D, positions, voting, members, deviation, p, gen):
@@ -62,3 +63,38 @@ def with_maps(D, scale, p, L, h, known=None, nbr=None):
                              min_coverage=p["map_min_coverage"], reach=p["map_reach"], known=known, nbr=nbr)
         syms.append(replace(sym, maps=maps))
     return replace(scale, symmetries=tuple(syms))
+
+
+def reported_scales(D, raw, p, *, h: float, timings: dict | None = None) -> tuple:
+    """The scales a detection reports from its raw ones (Sec. 5-6 with maps): the compact result
+    (``compact``), each reported map refined (``map_refine_radius``), and the repeats the refined maps
+    show merged (the compaction's own test again). ``timings`` gains "compact" and "refine"."""
+    import time
+
+    timings = {} if timings is None else timings
+    scales = raw
+    if p["compact"]:
+        from .compact import compact_scales
+
+        t = time.perf_counter()
+        scales = compact_scales(D, raw, h=h, max_distortion=p["map_max_distortion"],
+                                max_involution=p["map_max_involution"], repeat_iou=p["repeat_iou"],
+                                level_ratio=p["level_ratio"], near=p["domain_near"])
+        timings["compact"] = time.perf_counter() - t
+        if not scales:
+            logger.warning("no symmetry has a consistent map: the compact result is empty (raw_scales has %d "
+                           "scales; compact=False reports them)", len(raw))
+    if p["self_maps"] and p["map_refine_radius"] > 0:
+        from .refine import refine_scales
+
+        # the reported maps only: the compaction chose them on the maps as found (raw_scales keep those)
+        t = time.perf_counter()
+        scales = refine_scales(D, scales, radius=p["map_refine_radius"] * h, n_anchors=p["map_refine_anchors"],
+                               eps=p["eps_d"], tol=p["tol"] * h, L=float(D.max()), confidence_anchors=p["map_anchors"])
+        if p["compact"]:
+            from .compact import merge_repeats
+
+            # refined maps can show two reported symmetries to be one isometry: the compaction's test again
+            scales = merge_repeats(D, scales, h=h, repeat_iou=p["repeat_iou"])
+        timings["refine"] = time.perf_counter() - t
+    return scales
