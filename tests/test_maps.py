@@ -299,3 +299,17 @@ def test_two_copies_of_one_mesh_map_onto_each_other_by_their_vertex_corresponden
     assert best["translation"] >= 0.95 and best["mirror"] >= 0.9, best
     share, median_err = best["vertices"]
     assert share >= 0.8 and median_err < 1.0, best
+
+
+def test_an_anchor_and_its_image_cost_nothing_with_the_papers_zero_tolerance():
+    from intrinsym.symmetries.maps import _shell_best
+
+    # samples on a line, mirrored about 4.5: x = 2 is itself an anchor (a -> b = 2 -> 7), so d(x, a) and
+    # d(y, b) are both 0 for the right image y = 7; with tol = 0 (PAPER) that term was 0 / 0
+    X = np.arange(10, dtype=np.float64)
+    D = np.abs(X[:, None] - X[None, :])
+    A, B = np.array([2, 0], np.int64), np.array([7, 9], np.int64)
+    x, s, fs = 2, 1, 8  # x's mapped neighbour s = 1 goes to 8
+    ys = np.array([8, 7, 9, 6], np.int64)
+    y, agree = _shell_best(D, fs, D[x, s], D[x][A], D[x][B], ys, A, B, 0.03, 0.0)
+    assert y == 7 and agree >= 1  # the mirror image, found (it raised ZeroDivisionError)

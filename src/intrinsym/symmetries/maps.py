@@ -190,7 +190,9 @@ def _shell_best(D, y0, r, xa, xb, ys, A, B, eps, tol):
         ry = D[y]
         total = 0.0
         for k in range(len(A)):
-            total += abs(xa[k] - ry[B[k]]) / (eps * max(xa[k], ry[B[k]]) + tol)
+            den = eps * max(xa[k], ry[B[k]]) + tol
+            if den > 0.0:  # 0 only when both distances are (x an anchor, y its image) with tol 0, the paper's
+                total += abs(xa[k] - ry[B[k]]) / den
             if total >= b_sum:
                 break
         if total < b_sum:
