@@ -440,8 +440,8 @@ def _transport(D, levels, h, max_distortion, max_involution, L):
             f = e.images[0]
             # by its parent's maps only (the smallest larger symmetry holding it): the hierarchy's own
             # copies; every holder's maps carried a limb's thin mirror to every limb
-            holders = [p for lev in levels[:k] for p in lev[1] if _inside(e.domain, p.domain) >= INSIDE]
-            for g in min(holders, key=lambda p: len(p.domain)).images if holders else []:
+            parent = _parent_of(e, [p for lev in levels[:k] for p in lev[1]])
+            for g in parent.images if parent is not None else []:
                 ok = e.domain[g[e.domain] >= 0]
                 if len(ok) < INSIDE * len(e.domain):
                     continue
@@ -533,14 +533,21 @@ def _invariant_parts(D, levels, h, max_distortion, max_involution, L, sibling_wi
                                                p.raw))
 
 
+def _points_and_labels(domains):
+    """A scale's points (every domain's samples) and each point's symmetry; a shared point shows the later,
+    smaller, nested symmetry (as sample_labels)."""
+    points = np.unique(np.concatenate(domains))
+    labels = np.full(len(points), -1, np.int64)
+    for j, dom in enumerate(domains):
+        labels[np.searchsorted(points, dom)] = j
+    return points, labels
+
+
 def _scales_of(D, levels, h, scales) -> tuple[Scale, ...]:
     out = []
     for width, entries, raw in levels:
         entries = _fold(D, entries, h)
-        points = np.unique(np.concatenate([e.domain for e in entries]))
-        labels = np.full(len(points), -1, np.int64)
-        for j, e in enumerate(entries):  # a shared point shows the smaller, nested symmetry (as sample_labels)
-            labels[np.searchsorted(points, e.domain)] = j
+        points, labels = _points_and_labels([e.domain for e in entries])
         own = np.concatenate([sc.pairs for sc in raw])
         # a level of several raw scales: the median width of their pairs (Sec. 5's scale)
         width = float(np.median(D[own[:, 0], own[:, 1]])) if len(raw) > 1 else float(width)
@@ -619,10 +626,7 @@ def merge_repeats(D: np.ndarray, scales, *, h: float, repeat_iou: float = 0.8) -
                                 parent=None if parent == new_index[(k, j)] else parent))
         if not syms:
             continue
-        points = np.unique(np.concatenate([s.samples for s in syms]))
-        labels = np.full(len(points), -1, np.int64)
-        for j, sym in enumerate(syms):  # as _scales_of: a shared point shows the later, smaller symmetry
-            labels[np.searchsorted(points, sym.samples)] = j
+        points, labels = _points_and_labels([s.samples for s in syms])
         out.append(replace(sc, points=points, labels=labels, symmetries=tuple(syms)))
     return tuple(out)
 
