@@ -55,7 +55,7 @@ def result_to_json(result) -> dict:
 
 def dumps(doc) -> str:
     """result.json's text: mappings and lists of mappings one entry a line, indented; every other list
-    (positions, pairs, maps) on one line. The same JSON as ``json.dumps(doc, indent=1)``, a fifth of its
+    (positions, pairs, maps) on one line. The same JSON as ``json.dumps(doc, indent=1)``, two fifths of its
     size and written by the C encoder (indent=1 is the pure-Python one: 0.5 s of a 2D command)."""
     def dump(x, pad):
         inner = pad + " "
