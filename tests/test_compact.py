@@ -266,6 +266,10 @@ def test_repeats_left_after_the_maps_are_refined_are_merged():
     out = merge_repeats(D, scales, h=1.0)
     assert [len(sc.symmetries) for sc in out] == [1, 1]
     assert out[0].symmetries[0].raw == ((0, 0), (3, 0))
+    # the first scale takes the merged one's pairs in (the feature-point recall of its pairs counts them)
+    np.testing.assert_array_equal(out[0].pair_indices, np.r_[scales[1].pair_indices, scales[0].pair_indices])
+    assert {tuple(p) for p in out[0].pairs} == {tuple(p) for p in np.r_[scales[0].pairs, scales[1].pairs]}
+    np.testing.assert_array_equal(out[1].pair_indices, scales[2].pair_indices)
     assert out[1].symmetries[0].parent == (0, 0) and out[1].scale == 15.0
     np.testing.assert_array_equal(out[1].points, OBJECTS[0])
     # a map of the same domain that is another isometry (a shift of the objects) is no repeat

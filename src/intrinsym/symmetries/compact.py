@@ -583,7 +583,9 @@ def merge_repeats(D: np.ndarray, scales, *, h: float, repeat_iou: float = 0.8) -
     refined maps (:mod:`.refine`) can show two symmetries to be one isometry
     (TOSCA david0 and SCAPE mesh000, seed 1: three such pairs each), so this
     runs again on the maps as reported. The earlier one keeps its maps and
-    lists the other's raw symmetries; ``parent`` indices follow.
+    lists the other's raw symmetries, its scale takes the other's scale's
+    pairs in (as a compact level has the pairs of every raw scale it stands
+    for); ``parent`` indices follow.
     """
     n = len(D)
     kept: list = []  # (k, j, symmetry, images)
@@ -615,6 +617,10 @@ def merge_repeats(D: np.ndarray, scales, *, h: float, repeat_iou: float = 0.8) -
     new_index = {key: (order.index(k), j) for key, (k, j) in new_index.items()}
     for key, home in into.items():
         new_index[key] = new_index[home]
+    # a scale that takes a repeat in takes its scale's pairs too, as the compaction's levels do
+    stood = {k: {k} for k in range(len(scales))}
+    for (k, _), (k2, _) in into.items():
+        stood[k2].add(k)
     out = []
     for k, sc in enumerate(scales):
         syms = []
@@ -627,7 +633,11 @@ def merge_repeats(D: np.ndarray, scales, *, h: float, repeat_iou: float = 0.8) -
         if not syms:
             continue
         points, labels = _points_and_labels([s.samples for s in syms])
-        out.append(replace(sc, points=points, labels=labels, symmetries=tuple(syms)))
+        idx, first = np.unique(np.concatenate([scales[i].pair_indices for i in sorted(stood[k])]),
+                               return_index=True)
+        pairs = np.concatenate([scales[i].pairs for i in sorted(stood[k])])[first]
+        out.append(replace(sc, pair_indices=idx, pairs=pairs, points=points, labels=labels,
+                           symmetries=tuple(syms)))
     return tuple(out)
 
 
