@@ -313,3 +313,39 @@ def test_an_anchor_and_its_image_cost_nothing_with_the_papers_zero_tolerance():
     ys = np.array([8, 7, 9, 6], np.int64)
     y, agree = _shell_best(D, fs, D[x, s], D[x][A], D[x][B], ys, A, B, 0.03, 0.0)
     assert y == 7 and agree >= 1  # the mirror image, found (it raised ZeroDivisionError)
+
+
+def _spread_reference(D, points, k):
+    """Farthest-point order by numpy, the first of equals as np.argmax (the kernel's reference)."""
+    points = np.asarray(points, np.int64)
+    if len(points) <= k:
+        return points
+    chosen = [0]
+    near = D[points[0], points].copy()
+    for _ in range(k - 1):
+        nxt = int(np.argmax(near))
+        chosen.append(nxt)
+        np.minimum(near, D[points[nxt], points], out=near)
+    return points[np.array(chosen)]
+
+
+@settings(max_examples=40, deadline=None)
+@given(st.integers(0, 10_000), st.integers(1, 60), st.integers(1, 30), st.booleans())
+def test_spread_is_the_farthest_point_order(seed, m, k, ties):
+    from intrinsym.symmetries.maps import spread
+
+    rng = np.random.default_rng(seed)
+    X = rng.integers(0, 4, (80, 2)).astype(float) if ties else rng.random((80, 2))  # a grid: many equal distances
+    D = cdist(X, X)
+    points = rng.permutation(80)[:m]
+    got = spread(D, points, k)
+    np.testing.assert_array_equal(got, _spread_reference(D, points, k))
+    if m <= k:  # no choice to make: the points as given
+        np.testing.assert_array_equal(got, points)
+        return
+    # distinct while any point is left at a positive distance (coincident grid points can repeat)
+    assert len(got) == k and got[0] == points[0] and (ties or len(set(got.tolist())) == k)
+    # each chosen point is a farthest one from those chosen before it
+    for i in range(1, len(got)):
+        d_prev = D[np.ix_(points, got[:i])].min(axis=1)
+        assert D[got[i], got[:i]].min() == d_prev.max()

@@ -142,13 +142,35 @@ def spread(D: np.ndarray, points: np.ndarray, k: int) -> np.ndarray:
     points = np.asarray(points, np.int64)
     if len(points) <= k:
         return points
-    chosen = [0]
-    near = D[points[0], points].copy()
-    for _ in range(k - 1):
-        nxt = int(np.argmax(near))
-        chosen.append(nxt)
-        np.minimum(near, D[points[nxt], points], out=near)
-    return points[np.array(chosen)]
+    return points[_farthest(D, points, int(k))]
+
+
+@njit(cache=True)
+def _farthest(D, points, k):
+    """Positions in ``points`` of :func:`spread`'s choice: the first, then each the farthest from those
+    chosen (the first of equals, as ``np.argmax``). A loop over D's rows: numpy's gather of a row at
+    ``points`` per step took 1 s of a 3D run's maps (1,600 calls); this is the same order, 2-6x faster."""
+    m = len(points)
+    chosen = np.empty(k, np.int64)
+    chosen[0] = 0
+    near = np.empty(m)
+    r = points[0]
+    for i in range(m):
+        near[i] = D[r, points[i]]
+    for c in range(1, k):
+        best = 0
+        value = near[0]
+        for i in range(1, m):
+            if near[i] > value:
+                value = near[i]
+                best = i
+        chosen[c] = best
+        r = points[best]
+        for i in range(m):
+            v = D[r, points[i]]
+            if v < near[i]:
+                near[i] = v
+    return chosen
 
 
 # No fancy indexing, slice assignment or inlining in these kernels: with them they took ~10 s of a
