@@ -7,6 +7,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
+from functools import lru_cache
 
 import numpy as np
 import scipy.linalg
@@ -23,8 +24,12 @@ DEFAULT_STEP = 1.0
 DEFAULT_STOP_TOL = 1e-3
 
 
+@lru_cache(maxsize=None)
 def _angle_index(k):
-    """The column pairs (i, j), i < j, of the k(k-1)/2 Givens angles, in evrot.cpp's order."""
+    """The column pairs (i, j), i < j, of the k(k-1)/2 Givens angles, in evrot.cpp's order.
+
+    Cached: the sweeps ask for it twice each (17,000 calls, 1.4 s of np.triu_indices in a 3D run's
+    SCM); the arrays are only read."""
     ik, jk = np.triu_indices(k, 1)
     return ik.astype(np.int64), jk.astype(np.int64)
 
