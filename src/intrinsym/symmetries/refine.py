@@ -78,8 +78,10 @@ def refine_map(D: np.ndarray, f: SelfMap, *, radius: float, nbr: np.ndarray, n_a
     for _ in range(rounds):
         A = np.ascontiguousarray(spread(D, src, n_anchors))
         B = np.ascontiguousarray(tgt[where[A]])
-        XA = np.ascontiguousarray(D[np.ix_(src, A)])
-        YB = np.ascontiguousarray(D[:, B])
+        # D is symmetric (intrinsic_distances makes it so): rows gathered and transposed read the same
+        # values as the columns, at half the cost of a strided column gather
+        XA = np.ascontiguousarray(D[A][:, src].T)
+        YB = np.ascontiguousarray(D[B].T)
         new = np.empty_like(tgt)
         in_blocks(_refine_block, len(src), XA, YB, D, tgt, nbr, float(radius), new)
         if np.array_equal(new, tgt):
