@@ -543,6 +543,12 @@ def _points_and_labels(domains):
     return points, labels
 
 
+def _pairs_of(stood):
+    """The union of these scales' pairs: (sorted pair indices, their pairs)."""
+    idx, first = np.unique(np.concatenate([sc.pair_indices for sc in stood]), return_index=True)
+    return idx, np.concatenate([sc.pairs for sc in stood])[first]
+
+
 def _scales_of(D, levels, h, scales) -> tuple[Scale, ...]:
     out = []
     for width, entries, raw in levels:
@@ -554,8 +560,7 @@ def _scales_of(D, levels, h, scales) -> tuple[Scale, ...]:
         # its pairs: those of every raw scale it stands for, the repeats merged into it included (the
         # body's mirror, found at nine raw scales, has the pairs of all nine)
         stood = list({id(sc): sc for sc in raw + [scales[k] for e in entries for k, _ in e.raw]}.values())
-        idx, first = np.unique(np.concatenate([sc.pair_indices for sc in stood]), return_index=True)
-        pairs = np.concatenate([sc.pairs for sc in stood])[first]
+        idx, pairs = _pairs_of(stood)
         out.append((width, idx, pairs, points, labels, entries))
     # the hierarchy by domains: a symmetry's parent is the smallest larger one holding its domain (the
     # body's mirror holds the legs' maps, whose widths, d(x, f(x)), are the larger)
@@ -633,9 +638,7 @@ def merge_repeats(D: np.ndarray, scales, *, h: float, repeat_iou: float = 0.8) -
         if not syms:
             continue
         points, labels = _points_and_labels([s.samples for s in syms])
-        idx, first = np.unique(np.concatenate([scales[i].pair_indices for i in sorted(stood[k])]),
-                               return_index=True)
-        pairs = np.concatenate([scales[i].pairs for i in sorted(stood[k])])[first]
+        idx, pairs = _pairs_of([scales[i] for i in sorted(stood[k])])
         out.append(replace(sc, pair_indices=idx, pairs=pairs, points=points, labels=labels,
                            symmetries=tuple(syms)))
     return tuple(out)
