@@ -277,3 +277,50 @@ def test_repeats_left_after_the_maps_are_refined_are_merged():
     other = (scales[0], _scale(20.0, replace(_sym(np.arange(N), shift), raw=((3, 0),))))
     assert [len(sc.symmetries) for sc in merge_repeats(D, other, h=1.0)] == [1, 1]
     assert merge_repeats(D, scales[:1], h=1.0) == scales[:1]
+
+
+def test_halves_of_a_mirror_are_the_two_sides_of_its_axis():
+    from intrinsym.symmetries.compact import halves
+
+    A, B = halves(D, WHOLE)  # the most moved sample is an end (0 -> 89): the sides of 44.5
+    np.testing.assert_array_equal(A, np.arange(45))
+    np.testing.assert_array_equal(B, np.arange(45, N))
+    odd = np.abs(X[:89, None] - X[None, :89])  # 89 samples: the middle one, 44, is its own image, in neither
+    A, B = halves(odd, _map(np.arange(89), 88 - np.arange(89), odd))
+    assert 44 not in A and 44 not in B and len(A) == len(B) == 44
+
+
+def test_a_half_is_detected_again_where_no_smaller_symmetry_holds_it():
+    # only the scene's mirror was found; a detection on each half finds that half's outer object's own
+    # mirror, the half's symmetry with the most voted pairs below the scene's width (at that width, a
+    # piece of the scene's: left out; a limb's mirror with fewer pairs: too); the scene's mirror then swaps
+    # the two objects' mirrors, and the middle object is the part it maps onto itself (step 6)
+    calls = []
+
+    def redetect(P):
+        calls.append(P)
+        k = 0 if P[0] == 0 else 2
+        piece = _map(OBJECTS[k], N - 1 - OBJECTS[k])  # the scene's mirror on this half: width >= 30
+        limb = OBJECTS[k][:20]  # a part's own mirror, with fewer voted pairs than the object's
+        return [(OBJECTS[k], [piece], 30), (limb, [_map(limb, limb[::-1])], 5), (OBJECTS[k], [_own(k)], 15)]
+
+    raw = (_scale(60.0, _sym(np.arange(N), WHOLE)),)
+    out = _compact(raw, near=None, redetect=redetect)
+    np.testing.assert_array_equal(calls[0], np.arange(45))
+    np.testing.assert_array_equal(calls[1], np.arange(45, N))
+    assert len(out) == 2 and len(out[0].symmetries) == 1
+    objects = sorted(out[1].symmetries, key=lambda s: s.samples[0])
+    assert [s.samples.tolist() for s in objects] == [o.tolist() for o in OBJECTS]
+    for s, k in zip(objects, range(3)):
+        np.testing.assert_array_equal(s.map.image(N)[OBJECTS[k]], OBJECTS[k][::-1])  # each its own mirror
+        assert s.parent == (0, 0)
+    assert objects[0].raw == () and objects[0].coverage == 15  # found by the half's detection, not raw
+    # where smaller symmetries already hold the halves, nothing runs and nothing changes
+    calls.clear()
+    held = raw + (_scale(15.0, *[_sym(o, _own(k)) for k, o in enumerate(OBJECTS) if k != 1]),)
+    with_step = _compact(held, near=None, redetect=redetect)
+    assert calls == []
+    assert [[s.samples.tolist() for s in sc.symmetries] for sc in with_step] == \
+        [[s.samples.tolist() for s in sc.symmetries] for sc in _compact(held, near=None)]
+    # nor on halves of more samples than redetect_max (its cost)
+    assert len(_compact(raw, near=None, redetect=redetect, redetect_max=44)) == 1 and calls == []

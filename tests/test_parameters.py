@@ -121,6 +121,10 @@ def test_parameters_are_one_frozen_checked_mapping():
     assert q.sigma_b == 0.3 and p.sigma_b == DEFAULTS["sigma_b"] and q.p_t == p.p_t
     with pytest.raises(InputError, match="sigma_b must be a positive number, got -1"):
         p.replace(sigma_b=-1)
+    for bad in (-1, 2.5, True):  # the halves' detection bound (compact.py step 4b) counts samples
+        with pytest.raises(InputError, match=f"redetect_max must be a non-negative integer, got {bad}"):
+            p.replace(redetect_max=bad)
+    assert p.replace(redetect_max=0).redetect_max == 0
 
 
 def test_auto_pairs_become_the_fraction_the_per_sample_count_gives():

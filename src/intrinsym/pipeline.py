@@ -192,28 +192,70 @@ def detect_on_distances(shape, samples, dist, *, rng=None, **parameters) -> Dete
                                     time.perf_counter())
 
 
-def _detect_on_distances(shape, n, samples, dist, p, gen, timings, t0):
-    """:func:`detect` after the distances: voting, scales, symmetries."""
+def _voting(D, p, h, gen):
+    """Sec. 4 with the resolved parameters ``p`` (lengths in units of ``h``)."""
     from .voting import vote
 
+    return vote(D, eps_d=p["eps_d"], p_e=p["p_e"], p_t=p["p_t"], min_width=p["min_width"] * h,
+                tol=p["tol"] * h, scheme=p["voting_scheme"], max_rounds=p["max_rounds"],
+                alpha_sampling=p["alpha_sampling"],
+                fresh_alpha=p["fresh_alpha"],
+                beta_radius=None if p["beta_radius"] is None else (p["beta_radius"][0] * h, p["beta_radius"][1] * h),
+                as_map=p["as_map"], map_agreement=p["map_agreement"],
+                sweep=dict(spread=2.0 * h) if p["alpha_sampling"] == "sweep" else None, rng=gen)
+
+
+def part_detector(D, positions, p, h, seed: int):
+    """The compaction's detection on a part of the shape (its step 4b): a callable taking sorted sample
+    indices P and returning the compact symmetries of the samples P alone, as (domain, maps, coverage)
+    with indices into ``D``.
+
+    The part's distances are the sub-matrix of ``D`` (intrinsic distances of the whole shape, which on a
+    part joined to the rest by a base are its own); ``p_e`` and ``p_t`` keep their pairs per sample; the
+    part is compacted without step 4b (one level of recursion) and its maps are not refined (the whole
+    shape's are, later). Its random draws come from one generator seeded with ``seed`` (the detection
+    draws it from its own ``rng`` and records it as ``diagnostics["part_seed"]``, so that the same raw
+    scales compact again to the same result).
+    """
+    from dataclasses import replace
+
+    n = len(D)
+    state = {}
+
+    def detect_part(P):
+        P = np.asarray(P, np.int64)
+        m = len(P)
+        if m < 3:
+            return []
+        part_gen = state.setdefault("gen", np.random.default_rng(seed))
+        DP = np.ascontiguousarray(D[np.ix_(P, P)])
+        q = dict(p, p_e=min(1.0, p["p_e"] * (n - 1) / (m - 1)), p_t=min(1.0, p["p_t"] * (n - 1) / (m - 1)))
+        voting = _voting(DP, q, h, part_gen)
+        if len(voting.pairs) < 3:
+            return []
+        _, _, raw = scales_and_symmetries(DP, positions[P], voting, q, part_gen, {}, h=h)
+        scales = reported_scales(DP, raw, dict(q, redetect_max=0, map_refine_radius=0.0), h=h)
+        return [(P[s.samples], [replace(f, source=P[f.source], target=P[f.target]) for f in s.maps], s.coverage)
+                for sc in scales for s in sc.symmetries if s.maps]
+
+    return detect_part
+
+
+def _detect_on_distances(shape, n, samples, dist, p, gen, timings, t0):
+    """:func:`detect` after the distances: voting, scales, symmetries."""
     D = np.asarray(dist.matrix)
     h = samples.spacing
     t = time.perf_counter()
-    voting = vote(D, eps_d=p["eps_d"], p_e=p["p_e"], p_t=p["p_t"], min_width=p["min_width"] * h,
-                  tol=p["tol"] * h, scheme=p["voting_scheme"], max_rounds=p["max_rounds"],
-                  alpha_sampling=p["alpha_sampling"],
-                  fresh_alpha=p["fresh_alpha"],
-                  beta_radius=None if p["beta_radius"] is None else (p["beta_radius"][0] * h, p["beta_radius"][1] * h),
-                  as_map=p["as_map"], map_agreement=p["map_agreement"],
-                  sweep=dict(spread=2.0 * h) if p["alpha_sampling"] == "sweep" else None, rng=gen)
+    voting = _voting(D, p, h, gen)
     timings["voting"] = time.perf_counter() - t
     if len(voting.pairs) < 3:
         raise InputError(f"voting found {len(voting.pairs)} symmetric pairs; nothing to cluster "
                          "(the shape may have no partial symmetry at these tolerances)")
-    profiles, scale_labels, scales = scales_and_symmetries(D, np.asarray(samples.positions), voting, p, gen,
-                                                           timings, h=h)
+    positions = np.asarray(samples.positions)
+    profiles, scale_labels, scales = scales_and_symmetries(D, positions, voting, p, gen, timings, h=h)
     raw = scales
-    scales = reported_scales(D, raw, p, h=h, timings=timings)
+    part_seed = int(gen.integers(2 ** 63))  # the last draw: the stages before are as without step 4b
+    scales = reported_scales(D, raw, p, h=h, timings=timings, within=part_detector(D, positions, p, h, part_seed))
     timings["total"] = time.perf_counter() - t0
     logger.info("detected %d scales", len(scales))
     return DetectionResult(shape=shape.describe(), samples=samples, diameter=float(dist.diameter),
@@ -221,5 +263,5 @@ def _detect_on_distances(shape, n, samples, dist, p, gen, timings, t0):
                            timings=timings, parameters={"n_samples": n, "distance_method": dist.method, **p},
                            raw_scales=raw,
                            diagnostics={"voting_rounds": voting.rounds, "sets_kept": voting.kept,
-                                        "symmetric_pairs": len(voting.pairs),
+                                        "symmetric_pairs": len(voting.pairs), "part_seed": part_seed,
                                         **({"preparation": dist.preparation} if dist.preparation else {})})

@@ -46,7 +46,7 @@ def result_to_json(result) -> dict:
         "parameters": _py(result.parameters),
         "samples": samples,
         "diameter": float(result.diameter),
-        "scales": _scales_json(result.scales),
+        "scales": _scales_json(result.scales, compact=bool(result.raw_scales)),
         **({"raw_scales": _scales_json(result.raw_scales)} if result.raw_scales else {}),
         "timings_s": _py(dict(result.timings)),
         "diagnostics": _py(result.diagnostics),
@@ -69,12 +69,13 @@ def dumps(doc) -> str:
     return dump(doc, "")
 
 
-def _scales_json(scales) -> list:
+def _scales_json(scales, compact: bool = False) -> list:
+    # a compact result's symmetries name their raw ones and their parent (one found on a half: no raw ones)
     return [{"scale": float(sc.scale), "pairs": sc.pairs.tolist(),
              "symmetries": [{"samples": sym.samples.tolist(), "void": bool(sym.void), "coverage": int(sym.coverage),
                              **({"raw": [[int(v) for v in r] for r in sym.raw],
                                  "parent": None if sym.parent is None else [int(v) for v in sym.parent]}
-                                if sym.raw else {}),
+                                if compact or sym.raw else {}),
                              **_map_keys(sym)} for sym in sc.symmetries]} for sc in scales]
 
 

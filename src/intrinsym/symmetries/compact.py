@@ -44,6 +44,21 @@ torso and legs). The self-maps (:mod:`.maps`) say what each symmetry is, so:
    (the paper's scale, a median pair width) hold one level of the hierarchy
    (TOSCA cat scene: each cat's own mirror at three scales of widths 34-43,
    one per cat) and are merged, largest first, repeats merged again.
+4b. **Detection again within a half** (``redetect``, beyond the paper). Where
+   the largest level's largest symmetry holds half of the shape or more, its
+   map g splits the shape into two halves (the
+   samples nearer a most-moved sample a than g(a), and the others) and the
+   smaller symmetries found hold under half of a half, the whole detection
+   runs again on that half's samples alone (their distances' sub-matrix):
+   on a Family scene whose copies' own mirrors voting missed (their pairs
+   are few among the scene's), a half holds one outer copy whole, and there
+   its mirror is the half's dominant symmetry. Of the half's symmetries
+   narrower than the largest level that no symmetry holds yet (IoU below a
+   half), the one with the most voted pairs joins the level of its width (a
+   level of its own when none is within ``level_ratio``); steps 5 and 6 then
+   carry it and find the middle copy. Nothing runs, and nothing changes,
+   where the halves are held, or have more than ``redetect_max`` samples (a
+   half of 3,000 mesh samples costs 7 s, of 500 region samples 0.2-0.5 s).
 5. **Carried symmetries.** A symmetry f of a part A, and a map g of the
    smallest larger symmetry holding A that maps A onto a part B apart from it, give
    g f g^-1, a symmetry of B: one copy's own mirror carried by the scene's
@@ -361,7 +376,8 @@ def _fold(D, entries, h):
 def compact_scales(D: np.ndarray, scales, *, h: float, max_distortion: float, max_involution: float,
                    repeat_iou: float = 0.8, level_ratio: float = 1.3,
                    sibling_width: float = 2.0, near: float | None = 4.0,
-                   min_part: int | None = 20, transport: bool = True, invariant: bool = True) -> tuple[Scale, ...]:
+                   min_part: int | None = 20, transport: bool = True, invariant: bool = True,
+                   redetect=None, redetect_max: int = 1000) -> tuple[Scale, ...]:
     """The compact scales (see the module's text) of raw ``scales`` (largest first, with maps).
 
     Parameters
@@ -381,6 +397,10 @@ def compact_scales(D: np.ndarray, scales, *, h: float, max_distortion: float, ma
         they map it to (step 5).
     invariant : where a symmetry's map swaps two of the symmetries it holds, the parts of the rest it maps
         onto themselves at their width are symmetries of that level too (step 6; needs ``min_part``).
+    redetect : step 4b, or None (off): a callable taking a sorted array of sample indices P and returning
+        the symmetries a detection on P alone reports, as (domain, maps, coverage) with indices into ``D``
+        (:func:`intrinsym.pipeline.part_detector`).
+    redetect_max : step 4b detects again only on halves of at most this many samples (its cost).
 
     Returns
     -------
@@ -417,6 +437,8 @@ def compact_scales(D: np.ndarray, scales, *, h: float, max_distortion: float, ma
             levels[-1][2].append(sc)
         else:
             levels.append([sc.scale, entries, [sc]])
+    if redetect is not None and levels:
+        _within_halves(D, levels, h, redetect, level_ratio, min_part or 20, L, redetect_max)
     if transport:
         _transport(D, levels, h, max_distortion, max_involution, L)
     if invariant and min_part:
@@ -462,6 +484,54 @@ def _transport(D, levels, h, max_distortion, max_involution, L):
                 if consistent(m, max_distortion, max_involution) and width(D, m) > STILL * h:
                     dom = np.union1d(src, tgt)
                     levels[k][1].append(_Entry(dom, [m], [m.image(n)], e.coverage, e.raw))
+
+
+def halves(D: np.ndarray, m) -> list[np.ndarray]:
+    """The two halves a map splits the samples into: those nearer a most-moved source a than its image
+    g(a), and those nearer g(a) (ties in neither)."""
+    ok = m.confidence >= CONFIDENT
+    src, tgt = (m.source[ok], m.target[ok]) if ok.any() else (m.source, m.target)
+    if len(src) == 0:
+        return []
+    k = int(np.argmax(D[src, tgt]))
+    a, b = int(src[k]), int(tgt[k])
+    return [np.flatnonzero(D[:, a] < D[:, b]), np.flatnonzero(D[:, b] < D[:, a])]
+
+
+def _within_halves(D, levels, h, redetect, level_ratio, min_part, L, max_samples):
+    """Step 4b: detection again on each half of the largest symmetry's map (when it holds half of the
+    shape) that smaller symmetries hold under half of and that has at most ``max_samples`` samples; of
+    the half's symmetries narrower than the largest level that none holds yet, the one with the most
+    voted pairs joins the level of its width (or one of its own)."""
+    root = max(levels[0][1], key=lambda e: len(e.domain))
+    if len(root.domain) < HALF * len(D):  # the largest level is no symmetry of the whole (limbs' maps)
+        return
+    small = [e.domain for lev in levels for e in lev[1] if len(e.domain) < HALF * len(root.domain)]
+    held = np.zeros(len(D), bool)
+    if small:
+        held[np.concatenate(small)] = True
+    found = []
+    for P in halves(D, root.maps[0]):
+        if not 2 * min_part <= len(P) <= max_samples or held[P].mean() >= HALF:
+            continue
+        best = None
+        for dom, maps, coverage in redetect(P):
+            maps = [_scored(D, m.source, m.target, m.confidence, m.voted, dom, L) for m in maps]
+            w = width(D, maps[0])
+            if len(dom) < min_part or w * level_ratio >= levels[0][0] or (best is not None and coverage <= best[2]) \
+                    or any(_iou(dom, o.domain) >= HALF for o in [o for lev in levels for o in lev[1]] + found):
+                continue
+            best = (w, _Entry(dom, maps, [m.image(len(D)) for m in maps], coverage, ()), coverage)
+        if best is None:
+            continue
+        w, e, _ = best
+        found.append(e)
+        lev = min(levels, key=lambda lv: abs(np.log(lv[0] / w)))
+        if max(lev[0], w) <= level_ratio * min(lev[0], w):
+            lev[1].append(e)
+        else:
+            levels.append([w, [e], []])
+            levels.sort(key=lambda lv: -lv[0])
 
 
 def _parent_of(e, larger):
@@ -554,13 +624,15 @@ def _scales_of(D, levels, h, scales) -> tuple[Scale, ...]:
     for width, entries, raw in levels:
         entries = _fold(D, entries, h)
         points, labels = _points_and_labels([e.domain for e in entries])
-        own = np.concatenate([sc.pairs for sc in raw])
-        # a level of several raw scales: the median width of their pairs (Sec. 5's scale)
-        width = float(np.median(D[own[:, 0], own[:, 1]])) if len(raw) > 1 else float(width)
+        if len(raw) > 1:
+            # a level of several raw scales: the median width of their pairs (Sec. 5's scale)
+            own = np.concatenate([sc.pairs for sc in raw])
+            width = float(np.median(D[own[:, 0], own[:, 1]]))
         # its pairs: those of every raw scale it stands for, the repeats merged into it included (the
-        # body's mirror, found at nine raw scales, has the pairs of all nine)
+        # body's mirror, found at nine raw scales, has the pairs of all nine); a level found by step 4b
+        # alone stands for none
         stood = list({id(sc): sc for sc in raw + [scales[k] for e in entries for k, _ in e.raw]}.values())
-        idx, pairs = _pairs_of(stood)
+        idx, pairs = _pairs_of(stood) if stood else (np.zeros(0, np.int64), np.zeros((0, 2), np.int64))
         out.append((width, idx, pairs, points, labels, entries))
     # the hierarchy by domains: a symmetry's parent is the smallest larger one holding its domain (the
     # body's mirror holds the legs' maps, whose widths, d(x, f(x)), are the larger)
@@ -574,7 +646,7 @@ def _scales_of(D, levels, h, scales) -> tuple[Scale, ...]:
             parent = min(holders)[1:] if holders else None
             syms.append(Symmetry(samples=e.domain, void=False, coverage=int(e.coverage), maps=tuple(e.maps),
                                  raw=tuple(e.raw), parent=parent))
-        result.append(Scale(scale=width, pair_indices=idx, pairs=pairs, points=points, labels=labels,
+        result.append(Scale(scale=float(width), pair_indices=idx, pairs=pairs, points=points, labels=labels,
                             symmetries=tuple(syms)))
     return tuple(result)
 
@@ -644,4 +716,4 @@ def merge_repeats(D: np.ndarray, scales, *, h: float, repeat_iou: float = 0.8) -
     return tuple(out)
 
 
-__all__ = ["compact_scales", "consistent", "explained", "extent", "merge_repeats"]
+__all__ = ["compact_scales", "consistent", "explained", "extent", "halves", "merge_repeats"]

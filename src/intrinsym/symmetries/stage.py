@@ -65,10 +65,11 @@ def with_maps(D, scale, p, L, h, known=None, nbr=None):
     return replace(scale, symmetries=tuple(syms))
 
 
-def reported_scales(D, raw, p, *, h: float, timings: dict | None = None) -> tuple:
+def reported_scales(D, raw, p, *, h: float, timings: dict | None = None, within=None) -> tuple:
     """The scales a detection reports from its raw ones (Sec. 5-6 with maps): the compact result
     (``compact``), each reported map refined (``map_refine_radius``), and the repeats the refined maps
-    show merged (the compaction's own test again). ``timings`` gains "compact" and "refine"."""
+    show merged (the compaction's own test again). ``timings`` gains "compact" and "refine".
+    ``within``: the compaction's detection on a half (its step 4b; None: off)."""
     import time
 
     timings = {} if timings is None else timings
@@ -79,7 +80,9 @@ def reported_scales(D, raw, p, *, h: float, timings: dict | None = None) -> tupl
         t = time.perf_counter()
         scales = compact_scales(D, raw, h=h, max_distortion=p["map_max_distortion"],
                                 max_involution=p["map_max_involution"], repeat_iou=p["repeat_iou"],
-                                level_ratio=p["level_ratio"], near=p["domain_near"])
+                                level_ratio=p["level_ratio"], near=p["domain_near"],
+                                redetect=within if p["redetect_max"] else None,
+                                redetect_max=p["redetect_max"])
         timings["compact"] = time.perf_counter() - t
         if not scales:
             logger.warning("no symmetry has a consistent map: the compact result is empty (raw_scales has %d "
