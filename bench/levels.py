@@ -220,8 +220,13 @@ def variants(shape, res, D=None) -> dict:
     D = _distances(shape, res) if D is None else D
     p = res.parameters
 
-    def again(q):  # as the detector reports them: compacted, maps refined, repeats merged
-        return reported_scales(D, res.raw_scales, {**p, **q}, h=res.samples.spacing)
+    from intrinsym.pipeline import part_detector
+
+    def again(q):  # as the detector reports them: compacted (halves detected again), maps refined, repeats merged
+        q = {**p, **q}
+        within = part_detector(D, np.asarray(res.samples.positions), q, res.samples.spacing,
+                               res.diagnostics["part_seed"])
+        return reported_scales(D, res.raw_scales, q, h=res.samples.spacing, within=within)
 
     same = again(p)  # the defaults again: the distances are the run's own
     assert [[s.samples.tolist() for s in sc.symmetries] for sc in same] == \
@@ -429,19 +434,19 @@ def _share(rows, key):
 #: directions, of the same runs: seed 1, 3,000 samples, enhanced labels): (date, the automatic captions'
 #: digest then, captions). A figure whose result has changed since shows only its automatic captions.
 LOOKED = {
-    "levels_family.png": ("2026-12-21", "2a25d14148", [
+    "levels_family.png": ("2026-12-23", "775f1d5563", [
         "0: the scene's mirror: the three hearts, their stems and the bar (498 of 500 samples)",
-        "1: each heart's own mirror, one colour a heart: the left one (139 samples, 17 of them on the bar), "
-        "the middle one (139), the right one in part (90, IoU 0.65); and two pieces of 68 and 57 samples, a "
-        "heart's side with the bar under it (maps of width about 125)",
+        "1: each heart's own mirror, one colour a heart: the left one (139 samples), the middle one (139), "
+        "the right one (148, IoU 0.85; before the detection again on halves 90, IoU 0.65); and two pieces "
+        "of 68 and 57 samples, on the bar and at the right heart's upper lobe",
     ]),
-    "levels_ballet.png": ("2026-12-21", "8219e6aaa0", [
+    "levels_ballet.png": ("2026-12-23", "5cf3cd885a", [
         "0: the outer dancers and the base (379 samples): the scene's mirror swapping them; the middle "
         "dancer is left out",
         "1: the base and the three dancers' bodies, some arms missing (417): a dancer-to-dancer map",
         "2: the middle dancer's torso, head and leg, no arms (84): its own mirror on the body",
         "3: each dancer's own mirror, arms included: the middle one (115), the left (110), the right (88); "
-        "and two pieces of leg and base (45, 42)",
+        "and three pieces of leg and base (52, 45, 42)",
     ]),
     "levels_michael0.png": ("2026-12-21", "e3279d8080", [
         "0: a patchwork of limb maps: head, each arm, torso halves, legs, eight colours",
