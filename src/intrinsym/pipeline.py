@@ -220,14 +220,13 @@ def part_detector(D, positions, p, h, seed: int):
     from dataclasses import replace
 
     n = len(D)
-    state = {}
+    part_gen = np.random.default_rng(seed)  # one stream for every part, in the order they are asked for
 
     def detect_part(P):
         P = np.asarray(P, np.int64)
         m = len(P)
         if m < 3:
             return []
-        part_gen = state.setdefault("gen", np.random.default_rng(seed))
         DP = np.ascontiguousarray(D[np.ix_(P, P)])
         q = dict(p, p_e=min(1.0, p["p_e"] * (n - 1) / (m - 1)), p_t=min(1.0, p["p_t"] * (n - 1) / (m - 1)))
         voting = _voting(DP, q, h, part_gen)

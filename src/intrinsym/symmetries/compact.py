@@ -510,22 +510,23 @@ def _within_halves(D, levels, h, redetect, level_ratio, min_part, L, max_samples
     held = np.zeros(len(D), bool)
     if small:
         held[np.concatenate(small)] = True
-    found = []
+    existing = [e for lev in levels for e in lev[1]]  # the entries found on halves join it
     for P in halves(D, root.maps[0]):
         if not 2 * min_part <= len(P) <= max_samples or held[P].mean() >= HALF:
             continue
-        best = None
+        best = None  # (coverage, domain, maps, width)
         for dom, maps, coverage in redetect(P):
-            maps = [_scored(D, m.source, m.target, m.confidence, m.voted, dom, L) for m in maps]
-            w = width(D, maps[0])
-            if len(dom) < min_part or w * level_ratio >= levels[0][0] or (best is not None and coverage <= best[2]) \
-                    or any(_iou(dom, o.domain) >= HALF for o in [o for lev in levels for o in lev[1]] + found):
+            if len(dom) < min_part or (best is not None and coverage <= best[0]):
                 continue
-            best = (w, _Entry(dom, maps, [m.image(len(D)) for m in maps], coverage, ()), coverage)
+            w = width(D, maps[0])  # the rows and confidences are the whole shape's: its width as it is
+            if w * level_ratio < levels[0][0] and not any(_iou(dom, o.domain) >= HALF for o in existing):
+                best = (coverage, dom, maps, w)
         if best is None:
             continue
-        w, e, _ = best
-        found.append(e)
+        coverage, dom, maps, w = best
+        maps = [_scored(D, m.source, m.target, m.confidence, m.voted, dom, L) for m in maps]
+        e = _Entry(dom, maps, [m.image(len(D)) for m in maps], coverage, ())
+        existing.append(e)
         lev = min(levels, key=lambda lv: abs(np.log(lv[0] / w)))
         if max(lev[0], w) <= level_ratio * min(lev[0], w):
             lev[1].append(e)
