@@ -322,5 +322,3 @@ def test_a_half_is_detected_again_where_no_smaller_symmetry_holds_it():
     assert calls == []
     assert [[s.samples.tolist() for s in sc.symmetries] for sc in with_step] == \
         [[s.samples.tolist() for s in sc.symmetries] for sc in _compact(held, near=None)]
-    # nor on halves of more samples than redetect_max (its cost)
-    assert len(_compact(raw, near=None, redetect=redetect, redetect_max=44)) == 1 and calls == []

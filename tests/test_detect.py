@@ -353,6 +353,33 @@ def test_one_mirror_symmetric_figure(seed):
     assert best_match(res, np.flatnonzero(lab == 1))[0] >= 0.5
 
 
+@pytest.mark.parametrize("most", [None, 60], ids=["every sample", "spread 60 of 203"])
+def test_a_parts_detection_finds_its_figures_mirror_on_fewer_samples(most):
+    # the compaction's step 4b on the left half of two mirror-symmetric figures on a base: the figure's
+    # own mirror is found, sending samples to their mirror images across its axis; on 60 spread samples
+    # of the half's 203 too, its domain and map then carried to the rest
+    from intrinsym import intrinsic_distances, sample_shape
+    from intrinsym.pipeline import part_detector
+
+    shape = figures_on_base(2)
+    samples = sample_shape(shape, 400, rng=np.random.default_rng(0))
+    D = np.asarray(intrinsic_distances(shape, samples, cache=False).matrix)
+    X, h = np.asarray(samples.positions), samples.spacing
+    P = np.flatnonzero(X[:, 0] < X[:, 0].mean())
+    figure = np.flatnonzero(figure_index(X, 2) == 1)
+    axis = X[figure, 0].mean()
+    p = resolve_parameters("region2d", n_samples=400, redetect_max=most or len(P))
+    found = part_detector(D, X, p, h, 5)(P)
+    best = 0.0
+    for domain, maps, _ in found:
+        f = maps[0]
+        assert np.isin(domain, P).all() and np.isin(f.source, P).all() and np.isin(f.target, P).all()
+        if len(np.intersect1d(domain, figure)) >= 0.7 * len(np.union1d(domain, figure)):
+            mirrored = np.c_[2 * axis - X[f.source, 0], X[f.source, 1]]
+            best = max(best, np.mean(np.linalg.norm(X[f.target] - mirrored, axis=1) <= 2 * h))
+    assert len(P) == 203 and best >= 0.85
+
+
 def test_paper_flag_and_overrides(tmp_path, capsys):
     from intrinsym.pipeline import DEFAULTS, PAPER
 

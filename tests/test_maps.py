@@ -9,7 +9,9 @@ from hypothesis import strategies as st
 from scipy.spatial.distance import cdist
 
 from intrinsym import InputError, read_result, transfer, write_result
-from intrinsym.symmetries.maps import consistent_involutions, involution_error, map_distortion, symmetry_maps
+from intrinsym.symmetries.maps import SelfMap
+from intrinsym.symmetries.maps import (consistent_involutions, grown_map, involution_error, map_distortion, spread,
+                                      symmetry_maps)
 
 
 def _mirror_grid(nx=12, ny=8, seed=0):
@@ -102,6 +104,30 @@ def test_a_map_grows_beyond_its_domain_as_far_as_the_isometry_goes():
     DQ[:len(P), len(P):] = DQ[len(P):, :len(P)] = 50.0  # far apart, joined far away
     f = symmetry_maps(DQ, pairs, low, low, reach="shape", **kw)[0]
     assert f.reach <= 0.5 + 0.01 and np.isin(f.source, np.arange(len(P))).all()
+
+
+def test_a_map_found_on_spread_samples_is_grown_to_all_of_them():
+    # the mirror as a detection on a fifth of the samples would find it (every sample's image is its
+    # mirror's nearest spread sample, off by up to a spread spacing), grown over all: each sample's own
+    # mirror, the spread samples' images chosen again as precisely; over the lower part only, nothing
+    # above it
+    P, D, mirror, _, h = _mirror_grid(14, 10)
+    S = np.sort(spread(D, np.arange(len(P)), len(P) // 5))
+    near = S[np.argmin(D[np.ix_(mirror[S], S)], axis=1)]
+    L = D.max()
+    found = SelfMap(source=S, target=near, confidence=np.ones(len(S)), voted=np.ones(len(S), bool),
+                    distortion_mean=0.0, distortion_p90=0.0, involution_error=0.0, coverage=1.0)
+    kw = dict(eps_d=0.03, tol=0.5 * h * np.sqrt(5))  # the tolerance of the spread samples' spacing
+    f = grown_map(D, found, np.arange(len(P)), **kw)
+    assert f.coverage >= 0.95 and f.reach >= 0.95
+    assert np.mean(found.target == mirror[S]) < 0.6  # (the spread images: many off by a spread spacing)
+    assert np.mean(f.target == mirror[f.source]) >= 0.9 and D[f.target, mirror[f.source]].max() <= 1.5 * h
+    assert np.isin(S, f.source).all() and not f.voted.any()  # every image is the extension's
+    before = map_distortion(D, S, near, L)[1]
+    assert f.distortion_p90 < 0.5 * before and f.distortion_p90 < 0.015 and f.involution_error < 0.005
+    low = np.flatnonzero(P[:, 1] < 0.4)
+    part = grown_map(D, found, low, **kw)
+    assert np.isin(part.source[~np.isin(part.source, S)], low).all() and part.coverage >= 0.95
 
 
 def test_distortion_and_involution_error_by_hand():

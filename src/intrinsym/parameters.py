@@ -222,9 +222,9 @@ PARAMETERS = (
               check=RATIO),
     Parameter("domain_near", 4.0, "compact", "a domain is where its maps hold, within this many h of its "
               "cluster", check=POSITIVE),
-    Parameter("redetect_max", 1000, "compact", "detect again on each half of the largest symmetry's map that "
-              "smaller symmetries hold under half of, when it has at most this many samples (0: never)",
-              check=COUNT_OR_ZERO),
+    Parameter("redetect_max", 250, "compact", "detect again on each half of the largest symmetry's map that "
+              "smaller symmetries hold under half of, on at most this many of its samples (spread by farthest "
+              "point; what it finds is extended to the rest) (0: never)", check=COUNT_OR_ZERO),
     # the segmentation enhancement (Sec. 7)
     Parameter("enhance", True, "segmentation", "snap the whole shape's labels to a minima-rule "
               "over-segmentation (raw labels kept)", "--no-enhance",

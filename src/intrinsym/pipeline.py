@@ -211,31 +211,53 @@ def part_detector(D, positions, p, h, seed: int):
     with indices into ``D``.
 
     The part's distances are the sub-matrix of ``D`` (intrinsic distances of the whole shape, which on a
-    part joined to the rest by a base are its own); ``p_e`` and ``p_t`` keep their pairs per sample; the
-    part is compacted without step 4b (one level of recursion) and its maps are not refined (the whole
-    shape's are, later). Its random draws come from one generator seeded with ``seed`` (the detection
-    draws it from its own ``rng`` and records it as ``diagnostics["part_seed"]``, so that the same raw
-    scales compact again to the same result).
+    part joined to the rest by a base are its own). A part of more than ``redetect_max`` samples is
+    detected on that many of them, spread by farthest point (spacing h sqrt(|P| / m)), and each symmetry
+    found is carried to all of P: its domain to the samples whose nearest spread one it holds, its maps
+    grown over that domain (:func:`~intrinsym.symmetries.maps.grown_map`). ``p_e`` and ``p_t`` keep their
+    pairs per sample; the part is compacted without step 4b (one level of recursion) and its maps are not
+    refined (the whole shape's are, later). Its random draws come from one generator seeded with
+    ``seed`` (the detection draws it from its own ``rng`` and records it as ``diagnostics["part_seed"]``,
+    so that the same raw scales compact again to the same result).
     """
     from dataclasses import replace
 
+    from .symmetries.maps import grown_map, neighbours, spread
+
     n = len(D)
+    L = float(D.max())
+    most = int(p["redetect_max"])
     part_gen = np.random.default_rng(seed)  # one stream for every part, in the order they are asked for
 
     def detect_part(P):
         P = np.asarray(P, np.int64)
-        m = len(P)
+        DP = np.ascontiguousarray(D[np.ix_(P, P)])
+        S = np.arange(len(P)) if len(P) <= most else np.sort(spread(DP, np.arange(len(P)), most))
+        m = len(S)
         if m < 3:
             return []
-        DP = np.ascontiguousarray(D[np.ix_(P, P)])
+        hs = h * float(np.sqrt(len(P) / m))
+        DS = np.ascontiguousarray(DP[np.ix_(S, S)])
         q = dict(p, p_e=min(1.0, p["p_e"] * (n - 1) / (m - 1)), p_t=min(1.0, p["p_t"] * (n - 1) / (m - 1)))
-        voting = _voting(DP, q, h, part_gen)
+        voting = _voting(DS, q, hs, part_gen)
         if len(voting.pairs) < 3:
             return []
-        _, _, raw = scales_and_symmetries(DP, positions[P], voting, q, part_gen, {}, h=h)
-        scales = reported_scales(DP, raw, dict(q, redetect_max=0, map_refine_radius=0.0), h=h)
-        return [(P[s.samples], [replace(f, source=P[f.source], target=P[f.target]) for f in s.maps], s.coverage)
-                for sc in scales for s in sc.symmetries if s.maps]
+        _, _, raw = scales_and_symmetries(DS, positions[P[S]], voting, q, part_gen, {}, h=hs)
+        found = [s for sc in reported_scales(DS, raw, dict(q, map_refine_radius=0.0), h=hs)
+                 for s in sc.symmetries if s.maps]
+        if m < len(P) and found:
+            nearest = S[np.argmin(DP[:, S], axis=1)]  # each sample of P's nearest spread one
+            nbr = neighbours(DP)
+        out = []
+        for s in found:
+            dom, maps = S[s.samples], [replace(f, source=S[f.source], target=S[f.target]) for f in s.maps]
+            if m < len(P):
+                dom = np.flatnonzero(np.isin(nearest, dom))
+                # (at the spread samples' tolerance: the images found there are as precise as their spacing)
+                maps = [grown_map(DP, f, dom, eps_d=p["eps_d"], tol=p["tol"] * hs, n_anchors=p["map_anchors"],
+                                  nbr=nbr, L=L) for f in maps]
+            out.append((P[dom], [replace(f, source=P[f.source], target=P[f.target]) for f in maps], s.coverage))
+        return out
 
     return detect_part
 
@@ -254,7 +276,8 @@ def _detect_on_distances(shape, n, samples, dist, p, gen, timings, t0):
     profiles, scale_labels, scales = scales_and_symmetries(D, positions, voting, p, gen, timings, h=h)
     raw = scales
     part_seed = int(gen.integers(2 ** 63))  # the last draw: the stages before are as without step 4b
-    scales = reported_scales(D, raw, p, h=h, timings=timings, within=part_detector(D, positions, p, h, part_seed))
+    within = part_detector(D, positions, p, h, part_seed) if p["redetect_max"] else None
+    scales = reported_scales(D, raw, p, h=h, timings=timings, within=within)
     timings["total"] = time.perf_counter() - t0
     logger.info("detected %d scales", len(scales))
     return DetectionResult(shape=shape.describe(), samples=samples, diameter=float(dist.diameter),

@@ -377,7 +377,7 @@ def compact_scales(D: np.ndarray, scales, *, h: float, max_distortion: float, ma
                    repeat_iou: float = 0.8, level_ratio: float = 1.3,
                    sibling_width: float = 2.0, near: float | None = 4.0,
                    min_part: int | None = 20, transport: bool = True, invariant: bool = True,
-                   redetect=None, redetect_max: int = 1000) -> tuple[Scale, ...]:
+                   redetect=None) -> tuple[Scale, ...]:
     """The compact scales (see the module's text) of raw ``scales`` (largest first, with maps).
 
     Parameters
@@ -399,8 +399,7 @@ def compact_scales(D: np.ndarray, scales, *, h: float, max_distortion: float, ma
         onto themselves at their width are symmetries of that level too (step 6; needs ``min_part``).
     redetect : step 4b, or None (off): a callable taking a sorted array of sample indices P and returning
         the symmetries a detection on P alone reports, as (domain, maps, coverage) with indices into ``D``
-        (:func:`intrinsym.pipeline.part_detector`).
-    redetect_max : step 4b detects again only on halves of at most this many samples (its cost).
+        (:func:`intrinsym.pipeline.part_detector`, which detects on a spread subset of a large half).
 
     Returns
     -------
@@ -438,7 +437,7 @@ def compact_scales(D: np.ndarray, scales, *, h: float, max_distortion: float, ma
         else:
             levels.append([sc.scale, entries, [sc]])
     if redetect is not None and levels:
-        _within_halves(D, levels, h, redetect, level_ratio, min_part or 20, L, redetect_max)
+        _within_halves(D, levels, h, redetect, level_ratio, min_part or 20, L)
     if transport:
         _transport(D, levels, h, max_distortion, max_involution, L)
     if invariant and min_part:
@@ -498,9 +497,9 @@ def halves(D: np.ndarray, m) -> list[np.ndarray]:
     return [np.flatnonzero(D[:, a] < D[:, b]), np.flatnonzero(D[:, b] < D[:, a])]
 
 
-def _within_halves(D, levels, h, redetect, level_ratio, min_part, L, max_samples):
+def _within_halves(D, levels, h, redetect, level_ratio, min_part, L):
     """Step 4b: detection again on each half of the largest symmetry's map (when it holds half of the
-    shape) that smaller symmetries hold under half of and that has at most ``max_samples`` samples; of
+    shape) that smaller symmetries hold under half of; of
     the half's symmetries narrower than the largest level that none holds yet, the one with the most
     voted pairs joins the level of its width (or one of its own)."""
     root = max(levels[0][1], key=lambda e: len(e.domain))
@@ -512,14 +511,16 @@ def _within_halves(D, levels, h, redetect, level_ratio, min_part, L, max_samples
         held[np.concatenate(small)] = True
     existing = [e for lev in levels for e in lev[1]]  # the entries found on halves join it
     for P in halves(D, root.maps[0]):
-        if not 2 * min_part <= len(P) <= max_samples or held[P].mean() >= HALF:
+        if len(P) < 2 * min_part or held[P].mean() >= HALF:
             continue
         best = None  # (coverage, domain, maps, width)
         for dom, maps, coverage in redetect(P):
             if len(dom) < min_part or (best is not None and coverage <= best[0]):
                 continue
             w = width(D, maps[0])  # the rows and confidences are the whole shape's: its width as it is
-            if w * level_ratio < levels[0][0] and not any(_iou(dom, o.domain) >= HALF for o in existing):
+            # (a map holding most samples still is the identity, as in the levels)
+            if STILL * h < w and w * level_ratio < levels[0][0] and not any(_iou(dom, o.domain) >= HALF
+                                                                              for o in existing):
                 best = (coverage, dom, maps, w)
         if best is None:
             continue

@@ -492,6 +492,28 @@ def _grown(D, rows, anchors, allowed, nbr, eps, tol, min_confidence, n_anchors=3
     return _merged(rows, (s_[keep], t_[keep], ok[keep] / len(check.A), np.zeros(int(keep.sum()), bool)))
 
 
+def grown_map(D: np.ndarray, f: SelfMap, allowed: np.ndarray, *, eps_d: float, tol: float, n_anchors: int = 32,
+              min_confidence: float = 0.5, nbr: np.ndarray | None = None, L: float | None = None) -> SelfMap:
+    """``f``, a map found on fewer samples (a detection on a spread subset of them), grown along the shape
+    over the ``allowed`` samples as a map is beyond its domain (step 4 of the module's text), scored with
+    ``allowed`` as its domain (its distortion in units of ``L``, default ``D.max()``).
+
+    ``f``'s own images are only as precise as the fewer samples' spacing, so once the rest is grown from
+    them they are chosen again, from their grown neighbours, as every other sample's (rows ``f`` had and
+    the second growth does not reach keep their images)."""
+    in_dom = np.zeros(len(D), bool)
+    in_dom[np.asarray(allowed, np.int64)] = True
+    nbr = neighbours(D) if nbr is None else nbr
+    eps, tol = float(eps_d), float(tol)
+    rows = _grown(D, (f.source, f.target, f.confidence, f.voted), None, in_dom, nbr, eps, tol, min_confidence,
+                  n_anchors)
+    grown = ~np.isin(rows[0], f.source)
+    if grown.sum() >= 3:
+        again = _grown(D, tuple(a[grown] for a in rows), None, in_dom, nbr, eps, tol, min_confidence, n_anchors)
+        rows = _merged(again, rows)
+    return _self_map(D, *rows, in_dom, float(D.max()) if L is None else float(L))
+
+
 def _rows_of(f):
     return f.source, f.target, f.confidence, np.zeros(len(f.source), bool)
 

@@ -81,7 +81,7 @@ def reported_scales(D, raw, p, *, h: float, timings: dict | None = None, within=
         scales = compact_scales(D, raw, h=h, max_distortion=p["map_max_distortion"],
                                 max_involution=p["map_max_involution"], repeat_iou=p["repeat_iou"],
                                 level_ratio=p["level_ratio"], near=p["domain_near"],
-                                redetect=within, redetect_max=p["redetect_max"])
+                                redetect=within)
         timings["compact"] = time.perf_counter() - t
         if not scales:
             logger.warning("no symmetry has a consistent map: the compact result is empty (raw_scales has %d "
