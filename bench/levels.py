@@ -460,11 +460,15 @@ LOOKED = {
         "7: the body without hands and feet: a map of width about 20",
         "8: each arm and each leg, four symmetries: limb-level maps",
     ]),
-    "levels_cat0.png": ("2026-12-21", "00f4906059", [
+    "levels_cat0.png": ("2026-12-23", "d28ceea788", [
         "0: back, head and tail; chest and flanks; the four paws: limb maps (front to hind legs)",
         "1: the whole cat but the face: a near whole-body map",
         "2: the whole cat with chest patches, two symmetries: the body's mirror found twice",
-        "3: the whole cat (2,998 of 3,000 samples): a whole-body map of width 28",
+        "3: the whole cat (2,998 of 3,000 samples): the body's mirror (its rows move 18 across the body, "
+        "under 1 along it); and, new with the detection again on a half, the front half: head, chest and "
+        "front legs (1,377 samples), four maps moving samples about 35 along the body (a third of its "
+        "length: head, neck and front legs onto each other), distortion p90 0.024-0.048 of L_X: a limbs' "
+        "map, not the half's mirror",
         "4: the tail, and two patches at the neck: small pieces",
     ]),
     "levels_121.png": ("2026-12-21", "6c82199229", [
