@@ -57,8 +57,11 @@ torso and legs). The self-maps (:mod:`.maps`) say what each symmetry is, so:
    half), the one with the most voted pairs joins the level of its width (a
    level of its own when none is within ``level_ratio``); steps 5 and 6 then
    carry it and find the middle copy. Nothing runs, and nothing changes,
-   where the halves are held, or have more than ``redetect_max`` samples (a
-   half of 3,000 mesh samples costs 7 s, of 500 region samples 0.2-0.5 s).
+   where the halves are held. A half of more than ``redetect_max`` samples
+   is detected on that many, spread, and what it finds extended to the rest
+   (:func:`intrinsym.pipeline.part_detector`; a 1,939-sample half of a TOSCA
+   scene took 1.3 s of compaction on 250 of its samples, 8.3 s on 1,000; a
+   half of 250 region samples takes 0.4-0.9 s).
 5. **Carried symmetries.** A symmetry f of a part A, and a map g of the
    smallest larger symmetry holding A that maps A onto a part B apart from it, give
    g f g^-1, a symmetry of B: one copy's own mirror carried by the scene's
