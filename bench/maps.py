@@ -166,42 +166,44 @@ def _copy_shares(errors_within, errors_other, copy_of, n_copies, thresholds, sym
     return out
 
 
-def _scene_2d(res, n_figures, spacing=24.0):
-    """Errors of every map at every figure sample against its mates in another copy and in its own."""
+def _scene_2d(X, images, owner, n_figures, unit, inside=None, spacing=24.0):
+    """Errors of every map (``images``: each point's image index into ``X``, -1 none) at every figure
+    point of ``X`` (the samples, or the pixels with the dense maps; ``inside``: which are the shape's)
+    against its mates in another copy and in its own."""
     from intrinsym.shapes.generate import figure_index
 
-    X = np.asarray(res.samples.positions)
     fig = figure_index(X, n_figures, spacing)
-    pts = np.flatnonzero(fig > 0)
+    pts = np.flatnonzero((fig > 0) & (True if inside is None else inside))
     centre = spacing * (fig[pts] - 0.5)
     mirror = np.c_[2 * centre - X[pts, 0], X[pts, 1]]
-    unit = np.sqrt(np.mean(fig > 0) / n_figures * res.shape["area"])  # sqrt(area) of one figure
-    within, other, owner = [], [], []
-    for k, sc in enumerate(res.scales):
-        for j, sym in enumerate(sc.symmetries):
-            for f in sym.maps:
-                owner.append(1000 * k + j)
-                img = f.image(len(X))[pts]
-                ok = img >= 0
-                Y = X[np.maximum(img, 0)]
-                e_in = np.where(ok & (fig[np.maximum(img, 0)] == fig[pts]),
-                                np.linalg.norm(Y - mirror, axis=1), np.inf)
-                # another copy: the translated point or its mirror there
-                shifts = [(a - fig[pts]) * spacing for a in range(1, n_figures + 1)]
-                e_o = np.min([np.minimum(np.linalg.norm(Y - np.c_[X[pts, 0] + s, X[pts, 1]], axis=1),
-                                         np.linalg.norm(Y - np.c_[mirror[:, 0] + s, mirror[:, 1]], axis=1))
-                              for s in shifts], axis=0)
-                e_o = np.where(ok & (fig[np.maximum(img, 0)] != fig[pts]) & (fig[np.maximum(img, 0)] > 0), e_o,
-                               np.inf)
-                within.append(e_in / unit)
-                other.append(e_o / unit)
+    within, other = [], []
+    for image in images:
+        img = image[pts]
+        ok = img >= 0
+        Y = X[np.maximum(img, 0)]
+        e_in = np.where(ok & (fig[np.maximum(img, 0)] == fig[pts]), np.linalg.norm(Y - mirror, axis=1), np.inf)
+        # another copy: the translated point or its mirror there
+        shifts = [(a - fig[pts]) * spacing for a in range(1, n_figures + 1)]
+        e_o = np.min([np.minimum(np.linalg.norm(Y - np.c_[X[pts, 0] + s, X[pts, 1]], axis=1),
+                                 np.linalg.norm(Y - np.c_[mirror[:, 0] + s, mirror[:, 1]], axis=1))
+                      for s in shifts], axis=0)
+        e_o = np.where(ok & (fig[np.maximum(img, 0)] != fig[pts]) & (fig[np.maximum(img, 0)] > 0), e_o, np.inf)
+        within.append(e_in / unit)
+        other.append(e_o / unit)
     shape = (0, len(pts))
     return (np.array(within).reshape(-1, len(pts)) if within else np.zeros(shape),
-            np.array(other).reshape(-1, len(pts)) if other else np.zeros(shape), fig[pts] - 1, owner, unit)
+            np.array(other).reshape(-1, len(pts)) if other else np.zeros(shape), fig[pts] - 1, owner)
+
+
+def _pixel_centres(labels) -> np.ndarray:
+    rows, cols = labels.grid_shape
+    r, c = np.divmod(np.arange(rows * cols), cols)
+    return np.c_[labels.grid_origin[0] + c * labels.grid_step, labels.grid_origin[1] + r * labels.grid_step]
 
 
 def scenes_2d(ctx, detect):
-    from intrinsym.shapes.generate import figures_on_base
+    from intrinsym.outputs import dense_map, shape_labels
+    from intrinsym.shapes.generate import figure_index, figures_on_base
 
     rows = []
     for k in (2, 3):
@@ -209,10 +211,20 @@ def scenes_2d(ctx, detect):
         for seed in ctx.pick(SCENE_SEEDS, SCENE_SEEDS[:1]):
             progress(f"maps: 2D scene, {k} figures, seed {seed}")
             res = detect(shape, n_samples=ctx.pick(500, 300), rng=seed, cache=False)
-            within, other, copy_of, owner, unit = _scene_2d(res, k)
-            rows.append({"scene": f"2D, {k} figures on a base", "seed": seed, "maps": len(within),
-                         "spacing": res.samples.spacing / unit,
-                         **_copy_shares(within, other, copy_of, k, THRESHOLDS, owner)})
+            X = np.asarray(res.samples.positions)
+            unit = np.sqrt(np.mean(figure_index(X, k) > 0) / k * res.shape["area"])  # sqrt(area) of one figure
+            fs = [(1000 * a + j, f) for a, sc in enumerate(res.scales) for j, sym in enumerate(sc.symmetries)
+                  for f in sym.maps]
+            labels = shape_labels(shape, res)
+            # the samples' own maps, and the dense maps on the label raster's pixels (what transfer() moves)
+            inside = np.asarray(labels.nearest_sample) >= 0
+            for points, P, images, where in (
+                    ("samples", X, [f.image(len(X)) for _, f in fs], None),
+                    ("pixels", _pixel_centres(labels), [dense_map(res, labels, f) for _, f in fs], inside)):
+                within, other, copy_of, owner = _scene_2d(P, images, [o for o, _ in fs], k, unit, where)
+                rows.append({"scene": f"2D, {k} figures on a base", "seed": seed, "maps": len(within),
+                             "points": points, "spacing": res.samples.spacing / unit,
+                             **_copy_shares(within, other, copy_of, k, THRESHOLDS, owner)})
     return rows
 
 
@@ -370,7 +382,8 @@ def render(res: dict, ctx, figures) -> str:
         body = []
         for r in rows:
             b = r.get("baseline")
-            body.append([r["scene"], r["seed"], r["maps"], f2(r["spacing"]), f2(r[t0]["copy_to_copy"]),
+            body.append([r["scene"], r["seed"], r["maps"], r.get("points", "vertices") if key == "scenes_2d" else
+                         "feature vertices", f2(r["spacing"]), f2(r[t0]["copy_to_copy"]),
                          f2(r[t0]["within_copy"]),
                          " ".join(f2(v) for v in r[t0]["within_copy_each"]),
                          f"{f2(b[t0]['copy_to_copy'])} / {f2(b[t0]['within_copy'])}" if b else "-",
@@ -378,7 +391,9 @@ def render(res: dict, ctx, figures) -> str:
         out += [f"{title}: copy to copy, the share of the objects' points that a map of one symmetry (the best) "
                 "sends to a mate on another copy (its maps together are its permutation of the copies); within "
                 "copy, per copy the share the single best map sends to the point's own mirror mate in that copy "
-                "(the mean over copies); t in units of sqrt(area) of one copy, as the sample spacing h.", "",
-                table(["scene", "seed", "maps", "h", f"copy to copy, {t0}", f"within copy, {t0}", "each copy",
+                "(the mean over copies); t in units of sqrt(area) of one copy, as the sample spacing h. Points: the "
+                "samples (their own maps), the pixels inside the copies (the dense maps, trilaterated between "
+                "the samples: what transfer() moves), or the feature vertices (the dense maps).", "",
+                table(["scene", "seed", "maps", "points", "h", f"copy to copy, {t0}", f"within copy, {t0}", "each copy",
                        "baseline (copy / within)", f"copy to copy, {t1}", f"within copy, {t1}"], body), ""]
     return "\n".join(out)

@@ -375,3 +375,92 @@ def test_spread_is_the_farthest_point_order(seed, m, k, ties):
     for i in range(1, len(got)):
         d_prev = D[np.ix_(points, got[:i])].min(axis=1)
         assert D[got[i], got[:i]].min() == d_prev.max()
+
+
+def _grid_with_mirrored_samples(seed=0, step=0.025, coarse=6):
+    """Elements on an 81 x 41 grid of [-1, 1] x [0, 1] (8-connected), symmetric under x -> -x, and samples
+    on a jittered coarse grid of the right half, their mirrors and the axis: the samples' map is exactly
+    the mirror, so is every element's (each element's mirror is an element). Euclidean = intrinsic here."""
+    import scipy.sparse as sp
+    from scipy.spatial import cKDTree
+
+    rng = np.random.default_rng(seed)
+    nx, ny = 40, 40
+    C, R = np.meshgrid(np.arange(-nx, nx + 1), np.arange(ny + 1))
+    X = np.c_[C.ravel(), R.ravel()] * step
+
+    def idx(c, r):
+        return r * (2 * nx + 1) + (c + nx)
+
+    a, b = [], []
+    for dc, dr in ((1, 0), (0, 1), (1, 1), (1, -1)):
+        ok = (C + dc <= nx) & (R + dr >= 0) & (R + dr <= ny)
+        a.append(idx(C[ok], R[ok]))
+        b.append(idx(C[ok] + dc, R[ok] + dr))
+    a, b = np.concatenate(a), np.concatenate(b)
+    A = sp.coo_matrix((np.ones(len(a)), (a, b)), shape=(len(X), len(X))).tocsr()
+    right = [(c + rng.integers(-2, 3), r + rng.integers(-2, 3)) for c in range(coarse // 2 + 1, nx - 1, coarse)
+             for r in range(2, ny - 1, coarse)]
+    axis = [r + rng.integers(-2, 3) for r in range(2, ny - 1, coarse)]
+    S = np.array([idx(c, r) for c, r in right] + [idx(-c, r) for c, r in right] + [idx(0, r) for r in axis])
+    m = len(right)
+    mirror = np.r_[np.arange(m, 2 * m), np.arange(m), 2 * m + np.arange(len(axis))]
+    near = cKDTree(X[S]).query(X)[1]
+    return X, A, S, near, mirror, idx(-C.ravel(), R.ravel()), step
+
+
+def _dense_on_grid(X, A, S, near, target, **kw):
+    from types import SimpleNamespace
+
+    from intrinsym.outputs import dense_map
+    from intrinsym.outputs.labels import ShapeLabels
+    from intrinsym.outputs.transfer import dense_frame
+
+    src = np.flatnonzero(target >= 0)
+    f = SelfMap(src, target[src], np.ones(len(src)), np.ones(len(src), bool), 0.0, 0.0, 0.0, 1.0)
+    frame = dense_frame(X, near, X[S], A, np.arange(len(X)), len(X), start=S)
+    labels = ShapeLabels("vertex", near, np.zeros((0, len(X)), np.int32), frame=frame)
+    res = SimpleNamespace(samples=SimpleNamespace(positions=X[S], vertex=S))
+    return dense_map(res, labels, f, **kw), dense_map(res, labels, f, precise=False)
+
+
+def test_a_dense_map_is_trilaterated_to_the_exact_mirror_between_the_samples():
+    X, A, S, near, mirror, truth, step = _grid_with_mirrored_samples()
+    precise, cells = _dense_on_grid(X, A, S, near, mirror)
+    err = np.linalg.norm(X[precise] - X[truth], axis=1) / step
+    err_cells = np.linalg.norm(X[cells] - X[truth], axis=1) / step
+    # the cells' map is quantised to the samples (about half the 6-step spacing off); the ring's straight
+    # distances pin every element to its mirror
+    assert np.median(err_cells) >= 2.0
+    assert np.all(err == 0.0), (np.mean(err == 0), err.max())
+
+
+def test_a_trilaterated_dense_map_reaches_what_the_cells_reach_and_keeps_out_a_seam():
+    X, A, S, near, mirror, truth, step = _grid_with_mirrored_samples(seed=1)
+    target = mirror.copy()
+    target[::7] = -1  # samples the map does not reach: their elements stay unmapped
+    bad = np.flatnonzero(target >= 0)[::11]
+    target[bad] = target[bad[::-1]]  # a few images thrown far away (a seam of the map)
+    precise, cells = _dense_on_grid(X, A, S, near, target)
+    np.testing.assert_array_equal(precise >= 0, cells >= 0)
+    # an element of a thrown sample's cell stays near its own (wrong) image: the far images of its ring
+    # are left out, the rest of the ring pulls it no farther than within the image's cells
+    thrown = np.isin(near, bad)
+    assert np.all(np.linalg.norm(X[precise[thrown]] - X[cells[thrown]], axis=1) <= 6 * step)
+    # elsewhere the mirror, where the whole ring is mapped right
+    ok = (precise >= 0) & ~thrown
+    err = np.linalg.norm(X[precise[ok]] - X[truth[ok]], axis=1) / step
+    assert np.mean(err <= 1.0) >= 0.9 and np.median(err) == 0.0
+
+
+def test_a_dense_map_is_the_same_on_one_thread_and_on_two():
+    from intrinsym._threads import using_threads
+
+    X, A, S, near, mirror, truth, step = _grid_with_mirrored_samples(seed=2)
+    noisy = mirror.copy()
+    noisy[::5] = noisy[::-5]  # a rough map: descents end in different places
+    with using_threads(1):
+        one, _ = _dense_on_grid(X, A, S, near, noisy)
+    with using_threads(2):
+        two, _ = _dense_on_grid(X, A, S, near, noisy)
+    np.testing.assert_array_equal(one, two)

@@ -24,7 +24,7 @@ from __future__ import annotations
 
 import logging
 import time
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from functools import cached_property, singledispatch
 
 import numpy as np
@@ -64,6 +64,8 @@ class ShapeLabels:
         :mod:`intrinsym.segmentation`), -1 outside; None when not enhanced.
     enhanced : (n_scales, E) int32, ``labels`` snapped to ``segments`` (the
         paper's segmentation enhancement); None when not enhanced.
+    frame : the elements' :class:`~intrinsym.outputs.transfer.DenseFrame`, for
+        precise dense maps; None when the labels were not built on the shape.
     """
 
     element: str
@@ -74,6 +76,7 @@ class ShapeLabels:
     grid_shape: tuple | None = None
     segments: np.ndarray | None = None
     enhanced: np.ndarray | None = None
+    frame: object = None
 
     @property
     def best(self) -> np.ndarray:
@@ -325,8 +328,25 @@ def shape_labels(shape, result, *, grid_step: float | None = None, radius: float
         labels[k, near >= 0] = per_sample[k, near[near >= 0]]
     segments, enhanced = _enhance(shape, result, labels, el)
     grid = {} if el.grid is None else dict(grid_origin=el.grid[1], grid_step=el.grid[2], grid_shape=el.grid[3])
-    return ShapeLabels(el.name, el.on_output(nearest, -1), el.on_output(labels, OUTSIDE), **grid,
-                       segments=el.on_output(segments, -1), enhanced=el.on_output(enhanced, OUTSIDE))
+    out = ShapeLabels(el.name, el.on_output(nearest, -1), el.on_output(labels, OUTSIDE), **grid,
+                      segments=el.on_output(segments, -1), enhanced=el.on_output(enhanced, OUTSIDE))
+    return replace(out, frame=_frame(el, nearest, result, out))
+
+
+def _frame(el: Elements, nearest, result, labels: ShapeLabels):
+    """The elements' :class:`~intrinsym.outputs.transfer.DenseFrame` (every dense map's trilateration)."""
+    from .transfer import _sample_elements, dense_frame
+
+    if el.grid is None:
+        X, output, n_out = np.asarray(el.shape.vertices, np.float64), np.arange(el.count), el.count
+    else:
+        inside, origin, step, (rows, cols) = el.grid
+        output = np.flatnonzero(inside)
+        r, c = np.divmod(output, cols)
+        X, n_out = np.stack([origin[0] + c * step, origin[1] + r * step], axis=1), rows * cols
+    has = el.grid is not None or hasattr(result.samples, "vertex")
+    return dense_frame(X, nearest, np.asarray(result.samples.positions, np.float64), el.adjacency, output, n_out,
+                       start=_sample_elements(result, labels) if has else None)
 
 
 def _enhance(shape, result, labels, el: Elements):
