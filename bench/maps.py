@@ -392,7 +392,7 @@ def render(res: dict, ctx, figures) -> str:
                 "sends to a mate on another copy (its maps together are its permutation of the copies); within "
                 "copy, per copy the share the single best map sends to the point's own mirror mate in that copy "
                 "(the mean over copies); t in units of sqrt(area) of one copy, as the sample spacing h. Points: the "
-                "samples (their own maps), the pixels inside the copies (the dense maps, trilaterated between "
+                "samples (their own maps), the pixels inside the copies (the dense maps, fitted between "
                 "the samples: what transfer() moves), or the feature vertices (the dense maps).", "",
                 table(["scene", "seed", "maps", "points", "h", f"copy to copy, {t0}", f"within copy, {t0}", "each copy",
                        "baseline (copy / within)", f"copy to copy, {t1}", f"within copy, {t1}"], body), ""]

@@ -4,7 +4,8 @@ Each row is one process, ``python -m intrinsym ...`` as the command line runs it
 (wall clock, imports, compilation, the run, writing the result folder). Beside it: the stages' own
 total from its result.json (``timings_s.total``: distances to the compact result), and the rest
 (wall minus stages: imports, numba loading or compiling, the labels on the whole shape with the
-segmentation enhancement, writing), with the enhancement's own seconds from the command's log.
+segmentation enhancement, the dense maps, writing), with the enhancement's and the dense maps' own
+seconds from the command's log.
 
 - *first run*: numba's cache and the distance cache in fresh folders (``NUMBA_CACHE_DIR``,
   ``INTRINSYM_CACHE_DIR``), as after a fresh install: the run finds no compiled kernel and compiles
@@ -14,6 +15,9 @@ segmentation enhancement, writing), with the enhancement's own seconds from the 
 - *warm*: the same cache again, the distance cache off (``--no-cache``), three runs, the median;
 - *every MPEG-7 class*: one silhouette of each of the 70 classes (its lowest-numbered file), one
   warm run each, ``--largest-blob`` (some have specks); the distribution and the slowest five.
+
+Every process runs without ``PYTHONDONTWRITEBYTECODE`` (which some sandboxes set): Python keeps the
+modules' bytecode on a user's machine.
 """
 
 from __future__ import annotations
@@ -49,8 +53,9 @@ def _run(args, env) -> dict:
         return {"args": args, "error": proc.stderr.strip().splitlines()[-1:] or ["?"]}
     stages = json.loads((out / "result.json").read_text())["timings_s"]["total"]
     m = re.search(r"segmentation enhancement: .*\(([\d.]+) s\)", proc.stderr)
+    dm = re.search(r"dense maps: .*\(([\d.]+) s\)", proc.stderr)
     return {"args": args, "wall": wall, "stages": stages, "rest": wall - stages,
-            "enhance": float(m.group(1)) if m else None}
+            "enhance": float(m.group(1)) if m else None, "dense": float(dm.group(1)) if dm else None}
 
 
 def _median(runs) -> dict:
@@ -63,6 +68,9 @@ def _median(runs) -> dict:
 
 def run(ctx) -> dict:
     env = {**os.environ, "PYTHONPATH": str(ROOT / "src")}
+    # as on a user's machine, Python keeps the modules' bytecode: a sandbox that forbids it compiled all
+    # 63 of intrinsym's modules from source in every process (0.14 s of a 2D run)
+    env.pop("PYTHONDONTWRITEBYTECODE", None)
     small = ctx.pick([], ["-n", "200"])
     rows = []
     if not ctx.quick:  # compiling everything takes minutes: not in the quick check of this code
@@ -109,11 +117,12 @@ def run(ctx) -> dict:
 def render(res: dict, ctx, figures) -> str:
     rows = res["rows"]
     body = [[r["what"], f2(r.get("wall"), 1), " ".join(f2(w, 1) for w in r.get("walls", [])) or "-",
-             f2(r.get("stages"), 1), f2(r.get("rest"), 1), f2(r.get("enhance"), 1), r.get("error", [""])[0]]
+             f2(r.get("stages"), 1), f2(r.get("rest"), 1), f2(r.get("enhance"), 1), f2(r.get("dense"), 1),
+             r.get("error", [""])[0]]
             for r in rows]
     out = [__doc__.split("\n\n", 1)[1].strip(), "",
-           table(["process", "wall s", "warm runs s", "stages s", "rest s", "of it: enhancement s", "error"],
-                 body, "lrrrrrl"), ""]
+           table(["process", "wall s", "warm runs s", "stages s", "rest s", "of it: enhancement s",
+                  "of it: dense maps s", "error"], body, "lrrrrrrl"), ""]
     g = res["goals"]
     first = next((r for r in rows if r["kind"] == "first demo" and "wall" in r), None)
     serial_row = next((r for r in rows if r["kind"] == "first demo serial" and "wall" in r), None)

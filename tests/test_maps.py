@@ -424,18 +424,18 @@ def _dense_on_grid(X, A, S, near, target, **kw):
     return dense_map(res, labels, f, **kw), dense_map(res, labels, f, precise=False)
 
 
-def test_a_dense_map_is_trilaterated_to_the_exact_mirror_between_the_samples():
+def test_a_dense_map_follows_the_exact_mirror_between_the_samples():
     X, A, S, near, mirror, truth, step = _grid_with_mirrored_samples()
     precise, cells = _dense_on_grid(X, A, S, near, mirror)
     err = np.linalg.norm(X[precise] - X[truth], axis=1) / step
     err_cells = np.linalg.norm(X[cells] - X[truth], axis=1) / step
-    # the cells' map is quantised to the samples (about half the 6-step spacing off); the ring's straight
-    # distances pin every element to its mirror
+    # the cells' map is quantised to the samples (about half the 6-step spacing off); the ring's fitted
+    # isometry is the mirror itself, and every element goes to its mirror
     assert np.median(err_cells) >= 2.0
     assert np.all(err == 0.0), (np.mean(err == 0), err.max())
 
 
-def test_a_trilaterated_dense_map_reaches_what_the_cells_reach_and_keeps_out_a_seam():
+def test_a_fitted_dense_map_reaches_what_the_cells_reach_and_keeps_out_a_seam():
     X, A, S, near, mirror, truth, step = _grid_with_mirrored_samples(seed=1)
     target = mirror.copy()
     target[::7] = -1  # samples the map does not reach: their elements stay unmapped
@@ -464,3 +464,33 @@ def test_a_dense_map_is_the_same_on_one_thread_and_on_two():
     with using_threads(2):
         two, _ = _dense_on_grid(X, A, S, near, noisy)
     np.testing.assert_array_equal(one, two)
+
+
+@settings(max_examples=60, deadline=None)
+@given(st.integers(2, 3), st.integers(0, 2 ** 32 - 1), st.booleans())
+def test_the_orthogonal_fit_is_the_polar_factor_of_numpys_svd(d, seed, flat):
+    from intrinsym.outputs.transfer import _orthogonal_fit
+
+    rng = np.random.default_rng(seed)
+    C = rng.normal(size=(d, d))
+    if flat and d == 3:  # a surface patch: points in a plane, rank 2
+        C[:, 2] = 0.0
+        C = C @ np.linalg.qr(rng.normal(size=(3, 3)))[0]
+    Q = np.empty((d, d))
+    ok = _orthogonal_fit(C, Q, np.empty((d, d)), np.empty((d, d)), np.empty((d, d)))
+    assert ok
+    np.testing.assert_allclose(Q @ Q.T, np.eye(d), atol=1e-9)
+    u, s, vt = np.linalg.svd(C)
+    if flat and d == 3:  # the normal's image is free: the plane's must agree
+        plane = vt[:2].T
+        np.testing.assert_allclose(Q @ plane, (u @ vt) @ plane, atol=1e-8)
+    else:
+        np.testing.assert_allclose(Q, u @ vt, atol=1e-8)
+
+
+def test_the_orthogonal_fit_gives_up_on_collinear_points():
+    from intrinsym.outputs.transfer import _orthogonal_fit
+
+    for d in (2, 3):
+        C = np.outer(np.arange(1.0, d + 1), np.linspace(1.0, 2.0, d))  # rank 1
+        assert not _orthogonal_fit(C, np.empty((d, d)), np.empty((d, d)), np.empty((d, d)), np.empty((d, d)))

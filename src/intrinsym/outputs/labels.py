@@ -334,7 +334,7 @@ def shape_labels(shape, result, *, grid_step: float | None = None, radius: float
 
 
 def _frame(el: Elements, nearest, result, labels: ShapeLabels):
-    """The elements' :class:`~intrinsym.outputs.transfer.DenseFrame` (every dense map's trilateration)."""
+    """The elements' :class:`~intrinsym.outputs.transfer.DenseFrame` (every dense map's fit)."""
     from .transfer import _sample_elements, dense_frame
 
     if el.grid is None:

@@ -7,8 +7,10 @@ docs/result-format.md.
 from __future__ import annotations
 
 import json
+import logging
 import os
 import shutil
+import time
 from functools import singledispatch
 from pathlib import Path
 
@@ -17,6 +19,8 @@ import numpy as np
 from ..shapes import Mesh
 
 FORMAT = "intrinsym/result@1"
+
+logger = logging.getLogger("intrinsym")
 
 
 def _py(x):
@@ -236,7 +240,10 @@ def write_result(result, folder: str | os.PathLike, shape=None, *, extra=None, s
 
             labels = shape_labels(shape, result)
             arrays.update(label_arrays(labels))
+            t = time.perf_counter()
             keys, dense = dense_maps(result, labels)
+            logger.info("dense maps: %d maps on %d %ss (%.1f s)", len(keys), int((labels.nearest_sample >= 0).sum()),
+                        labels.element, time.perf_counter() - t)
             arrays.update(dense_map_keys=keys, dense_maps=dense)
             names += _coloured_copies(shape, result, labels, segmentation, tmp)
             if segmentation is not None:

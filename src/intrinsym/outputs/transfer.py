@@ -2,21 +2,19 @@
 
 A symmetry's map says which *sample* goes where
 (:class:`~intrinsym.symmetries.maps.SelfMap`). On the whole shape an
-element (vertex or pixel) x starts where its intrinsically nearest sample s
-goes, at the element of f(s), and then moves to the element y that keeps its
-distances to the samples around it: with s_i = s and the samples whose cells
-touch s's (its first ring, intrinsic: cells meet along the shape), r_i their
-straight distances to x and t_i = f(s_i),
-
-    y = argmin_y  sum_i (|y - t_i| - r_i)^2
-
-(local trilateration; greedy descent over the elements' graph from f(s)'s
-element). Straight distances are used only within a ring of samples, where
-they are the intrinsic ones to first order. A t_i outside the second ring of
-f(s) (a seam of the map) is left out, and an element with fewer than
-``MIN_RING`` usable images keeps f(s)'s element. Without this step the map
-on the elements is the samples' map quantised to their cells, up to about
-half a spacing off on each side; the samples' own map is unchanged.
+element (vertex or pixel) x in the cell of sample s goes by the map's
+local isometry around s: with s_i = s and the samples whose cells touch s's
+(its first ring, intrinsic: cells meet along the shape) and t_i = f(s_i),
+the orthogonal Q (reflections allowed) and centroids c_s, c_t that fit
+t_i ~ Q (s_i - c_s) + c_t best (Kabsch's least squares), x goes to the
+element nearest to Q (x - c_s) + c_t (descent over the elements' graph from
+f(s)'s element). The fit uses straight positions only within a ring of
+samples, where the map is an isometry of the plane (2D) or of the tangent
+plane (3D) to first order. A t_i outside the second ring of f(s) (a seam of
+the map) is left out, and a cell with fewer than ``MIN_RING`` usable images
+keeps f(s)'s element. Without this step the map on the elements is the
+samples' map quantised to their cells, up to about half a spacing off on
+each side; the samples' own map is unchanged.
 """
 
 from __future__ import annotations
@@ -29,15 +27,15 @@ from numba import njit
 from .._threads import in_blocks
 from ..errors import InputError
 
-#: Fewest usable neighbour images for the trilateration (2 points leave a mirror ambiguity in the plane).
+#: Fewest usable neighbour images for the fit (2 points leave a mirror ambiguity in the plane).
 MIN_RING = 3
-#: Most steps of the descent (each one element; a cell is a few elements across).
+#: Most steps of the descent to the nearest element (each one element; a cell is a few elements across).
 MAX_STEPS = 64
 
 
 @dataclass(frozen=True, eq=False)
 class DenseFrame:
-    """What every map's trilateration on one shape's elements shares (built by
+    """What every map's fit on one shape's elements shares (built by
     :func:`~intrinsym.outputs.labels.shape_labels`; element indices are the shape's own, before the raster).
 
     ``positions`` (E, d) of the elements, ``near`` (E,) each one's nearest sample (-1: none),
@@ -102,37 +100,116 @@ def dense_frame(positions, near, samples, adjacency, output, n_output, start=Non
                       A.indices.astype(np.int64), st, output, of_output, cell_ptr, cell.astype(np.int64))
 
 
-@njit(cache=True, nogil=True)
-def _ring_cost(X, P, w, t, r, m):
-    c = 0.0
-    for i in range(m):
-        dd = 0.0
-        for k in range(X.shape[1]):
-            e = X[w, k] - P[t[i], k]
-            dd += e * e
-        e = np.sqrt(dd) - r[i]
-        c += e * e
-    return c
+@njit(cache=True, nogil=True, inline="always")
+def _product(A, B, out, ta, tb):
+    """out <- op(A) op(B) for small square matrices, op the transpose where ``ta``/``tb``."""
+    d = out.shape[0]
+    for i in range(d):
+        for j in range(d):
+            acc = 0.0
+            for k in range(d):
+                acc += (A[k, i] if ta else A[i, k]) * (B[j, k] if tb else B[k, j])
+            out[i, j] = acc
 
 
 @njit(cache=True, nogil=True)
-def _trilaterated(X, P, cell_ptr, cell, ring_ptr, ring, adj_ptr, adj, start, img, min_ring, max_steps, out, lo, hi):
-    # cells lo..hi (sample s's elements: cell[cell_ptr[s]:cell_ptr[s + 1]]); within a cell each element's
-    # descent starts where the previous one's ended, so a block of whole cells gives the same result on
-    # any number of threads
-    n = P.shape[0]
+def _orthogonal_fit(C, Q, M, V, U):
+    """Q <- the orthogonal matrix nearest to C (the polar factor U V^T of C = U S V^T; d = 2 or 3): V and
+    S^2 by cyclic Jacobi on C^T C, u_i = C v_i / s_i, and in 3D a missing third column u_1 x u_2 (a patch
+    of a surface fits in its plane; the normal's sign is free to first order). False when C has rank
+    below d - (d == 3): collinear ring points leave the reflection undetermined. Written out: with
+    np.linalg.svd per cell the dense maps of the KIDS meshes took 1.7-3x as long."""
+    d = C.shape[0]
+    _product(C, C, M, True, False)
+    for i in range(d):
+        for j in range(d):
+            V[i, j] = 1.0 if i == j else 0.0
+    for _ in range(30):
+        off = 0.0
+        for i in range(d):
+            for j in range(i + 1, d):
+                off += M[i, j] * M[i, j]
+        if off <= 1e-30 * (M[0, 0] * M[0, 0] + M[d - 1, d - 1] * M[d - 1, d - 1] + 1e-300):
+            break
+        for p in range(d):
+            for q in range(p + 1, d):
+                if M[p, q] == 0.0:
+                    continue
+                theta = (M[q, q] - M[p, p]) / (2.0 * M[p, q])
+                tt = (1.0 if theta >= 0 else -1.0) / (abs(theta) + np.sqrt(theta * theta + 1.0))
+                c = 1.0 / np.sqrt(tt * tt + 1.0)
+                sn = tt * c
+                for k in range(d):  # M <- J^T M J, V <- V J
+                    mkp = M[k, p]
+                    mkq = M[k, q]
+                    M[k, p] = c * mkp - sn * mkq
+                    M[k, q] = sn * mkp + c * mkq
+                for k in range(d):
+                    mpk = M[p, k]
+                    mqk = M[q, k]
+                    M[p, k] = c * mpk - sn * mqk
+                    M[q, k] = sn * mpk + c * mqk
+                for k in range(d):
+                    vkp = V[k, p]
+                    vkq = V[k, q]
+                    V[k, p] = c * vkp - sn * vkq
+                    V[k, q] = sn * vkp + c * vkq
+    big = 0.0
+    for i in range(d):
+        big = max(big, M[i, i])
+    if big <= 0.0:
+        return False
+    rank = 0
+    miss = -1
+    for i in range(d):
+        if M[i, i] > 1e-10 * big:
+            rank += 1
+            sv = np.sqrt(M[i, i])
+            for k in range(d):
+                acc = 0.0
+                for j in range(d):
+                    acc += C[k, j] * V[j, i]
+                U[k, i] = acc / sv
+        else:
+            miss = i
+    if rank < d:
+        if d != 3 or rank != 2:
+            return False
+        a = (miss + 1) % 3
+        b = (miss + 2) % 3
+        U[0, miss] = U[1, a] * U[2, b] - U[2, a] * U[1, b]
+        U[1, miss] = U[2, a] * U[0, b] - U[0, a] * U[2, b]
+        U[2, miss] = U[0, a] * U[1, b] - U[1, a] * U[0, b]
+    _product(U, V, Q, False, True)
+    return True
+
+
+@njit(cache=True, nogil=True)
+def _fitted(X, P, cell_ptr, cell, ring_ptr, ring, adj_ptr, adj, start, img, min_ring, max_steps, out, lo, hi):
+    # cells lo..hi (sample s's elements: cell[cell_ptr[s]:cell_ptr[s + 1]]): the ring's orthogonal fit
+    # y = Q (x - c_s) + c_t (Kabsch, reflections allowed), then each element of the cell to the element
+    # nearest to its fitted image, by descent from where the previous one's ended (blocks of whole cells:
+    # the same result on any number of threads)
+    n, d = P.shape
     stamp = np.full(n, -1, np.int64)
     most = 1
     for s in range(n):
         most = max(most, ring_ptr[s + 1] - ring_ptr[s] + 1)
     t = np.empty(most, np.int64)
-    r = np.empty(most)
     src = np.empty(most, np.int64)
+    cs = np.empty(d)
+    ct = np.empty(d)
+    C = np.empty((d, d))
+    Q = np.empty((d, d))
+    M = np.empty((d, d))
+    V = np.empty((d, d))
+    U = np.empty((d, d))
+    y = np.empty(d)
     for s0 in range(lo, hi):
         t0 = img[s0]
         if t0 < 0 or start[t0] < 0:
             continue
-        stamp[t0] = s0  # f(s0)'s second ring: the images that may enter
+        stamp[t0] = s0
         for q in range(ring_ptr[t0], ring_ptr[t0 + 1]):
             a = ring[q]
             stamp[a] = s0
@@ -146,31 +223,48 @@ def _trilaterated(X, P, cell_ptr, cell, ring_ptr, ring, adj_ptr, adj, start, img
                 src[m] = s
                 m += 1
         w = start[t0]
+        if m < min_ring:
+            for e in range(cell_ptr[s0], cell_ptr[s0 + 1]):
+                out[cell[e]] = w
+            continue
+        for k in range(d):
+            cs[k] = 0.0
+            ct[k] = 0.0
+            for i in range(m):
+                cs[k] += P[src[i], k] / m
+                ct[k] += P[t[i], k] / m
+        for j in range(d):
+            for k in range(d):
+                C[j, k] = 0.0
+                for i in range(m):
+                    C[j, k] += (P[t[i], j] - ct[j]) * (P[src[i], k] - cs[k])
+        if not _orthogonal_fit(C, Q, M, V, U):
+            for e in range(cell_ptr[s0], cell_ptr[s0 + 1]):
+                out[cell[e]] = w
+            continue
         for e in range(cell_ptr[s0], cell_ptr[s0 + 1]):
             v = cell[e]
-            if m < min_ring:
-                out[v] = start[t0]
-                continue
-            for i in range(m):
-                dd = 0.0
-                for k in range(X.shape[1]):
-                    d = X[v, k] - P[src[i], k]
-                    dd += d * d
-                r[i] = np.sqrt(dd)
-            c = _ring_cost(X, P, w, t, r, m)
+            for j in range(d):
+                acc = ct[j]
+                for k in range(d):
+                    acc += Q[j, k] * (X[v, k] - cs[k])
+                y[j] = acc
+            c = 0.0
+            for k in range(d):
+                c += (X[w, k] - y[k]) ** 2
             for _ in range(max_steps):
-                best = c
                 arg = -1
                 for q in range(adj_ptr[w], adj_ptr[w + 1]):
-                    u = adj[q]
-                    cu = _ring_cost(X, P, u, t, r, m)
-                    if cu < best:
-                        best = cu
-                        arg = u
+                    u2 = adj[q]
+                    cu = 0.0
+                    for k in range(d):
+                        cu += (X[u2, k] - y[k]) ** 2
+                    if cu < c:
+                        c = cu
+                        arg = u2
                 if arg < 0:
                     break
                 w = arg
-                c = best
             out[v] = w
 
 
@@ -189,14 +283,15 @@ def dense_map(result, labels, selfmap, *, precise: bool = True) -> np.ndarray:
     """(E,) int64: each element's image under ``selfmap`` (an element index), -1 where the map does not reach.
 
     ``precise`` (and ``labels`` built by :func:`~intrinsym.outputs.labels.shape_labels`, which holds the
-    elements' frame): the image trilaterated from the element's first ring of samples (module text);
-    otherwise the element of its nearest sample's image. Both reach the same elements.
+    elements' frame): the image by the map's local isometry fitted on the first ring of samples around
+    the element's nearest one (module text); otherwise the element of its nearest sample's image. Both
+    reach the same elements.
     """
     image = selfmap.image(len(result.samples.positions))
     frame = getattr(labels, "frame", None)
     if precise and frame is not None:
         out = np.full(len(frame.near), -1, np.int64)
-        in_blocks(_trilaterated, len(frame.samples), frame.positions, frame.samples, frame.cell_ptr, frame.cell,
+        in_blocks(_fitted, len(frame.samples), frame.positions, frame.samples, frame.cell_ptr, frame.cell,
                   frame.ring_ptr, frame.ring, frame.adj_ptr, frame.adj, frame.start,
                   np.ascontiguousarray(image, np.int64), MIN_RING, MAX_STEPS, out)
         full = np.full(len(frame.of_output), -1, np.int64)
