@@ -15,10 +15,8 @@ seconds from the command's log.
 - *warm*: the same cache again, the distance cache off (``--no-cache``), three runs, the median;
 - *every MPEG-7 class*: one silhouette of each of the 70 classes (its lowest-numbered file), one
   warm run each, ``--largest-blob`` (some have specks); the distribution and the slowest five.
-
-Every process runs without ``PYTHONDONTWRITEBYTECODE`` (which some sandboxes set): Python keeps the
-modules' bytecode on a user's machine.
 """
+
 
 from __future__ import annotations
 
@@ -40,6 +38,9 @@ SHAPES_2D = ["2d/mpeg7/apple-1.gif", "2d/mpeg7/bat-1.gif", "2d/mpeg7/camel-1.gif
 MESH_3D = "3d/tosca/michael0.off"
 MPEG7 = "2d/mpeg7"
 WARM_RUNS = 3
+#: in the section's text when the run kept the modules' bytecode (runs before 2026-12-23 did not)
+BYTECODE = ("Every process runs without ``PYTHONDONTWRITEBYTECODE`` (which some sandboxes set): Python "
+            "keeps the modules' bytecode on a user's machine.")
 GOALS = {"first demo": 20.0, "overhead": 0.7, "2D": 3.0, "3D": 20.0}
 
 
@@ -111,7 +112,7 @@ def run(ctx) -> dict:
             progress(f"processes: every class, {name}")
             classes.append({"class": name, "file": first[name].name,
                             **_run(["detect", str(first[name]), "-n", "500", "--no-cache", "--largest-blob"], env)})
-    return {"rows": rows, "goals": GOALS, "classes": classes}
+    return {"rows": rows, "goals": GOALS, "classes": classes, "bytecode": True}
 
 
 def render(res: dict, ctx, figures) -> str:
@@ -120,7 +121,7 @@ def render(res: dict, ctx, figures) -> str:
              f2(r.get("stages"), 1), f2(r.get("rest"), 1), f2(r.get("enhance"), 1), f2(r.get("dense"), 1),
              r.get("error", [""])[0]]
             for r in rows]
-    out = [__doc__.split("\n\n", 1)[1].strip(), "",
+    out = [__doc__.split("\n\n", 1)[1].strip(), *([BYTECODE] if res.get("bytecode") else []), "",
            table(["process", "wall s", "warm runs s", "stages s", "rest s", "of it: enhancement s",
                   "of it: dense maps s", "error"], body, "lrrrrrrl"), ""]
     g = res["goals"]

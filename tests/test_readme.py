@@ -22,10 +22,14 @@ def test_the_readmes_python_section_runs_as_written(tmp_path, monkeypatch):
     np.testing.assert_allclose(D, D.T)
     assert ns["dist"].diameter == D.max()
     f, moved, values = ns["f"], ns["moved"], ns["values"]
-    # the values pulled back along the map: at a sample's vertex, the value at its image's vertex
+    # the values (x) pulled back along the map: at a sample's vertex, the value at the vertex the map's
+    # local isometry sends it to, near its image's vertex (the samples' map, not quantised to it)
     vertex = np.asarray(ns["res"].samples.vertex)
     ok = f.confidence >= 0.5
-    np.testing.assert_allclose(moved[vertex[f.source[ok]]], values[vertex[f.target[ok]]])
+    # (the fit on the sample's ring moves it off f(s)'s vertex where the ring's images disagree with f(s):
+    # here median 0.29 h, at most 1.3 h; a map sent anywhere else would be off by many spacings)
+    off = np.abs(moved[vertex[f.source[ok]]] - values[vertex[f.target[ok]]]) / ns["res"].samples.spacing
+    assert np.median(off) <= 0.5 and off.max() <= 1.5, (np.median(off), off.max())
     # the segmentation: the count asked for, every vertex in one segment, every level a cut of the whole
     seg = ns["seg"]
     assert seg.n_segments == 6 and set(np.unique(seg.labels)) == set(range(6))
