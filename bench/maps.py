@@ -195,12 +195,6 @@ def _scene_2d(X, images, owner, n_figures, unit, inside=None, spacing=24.0):
             np.array(other).reshape(-1, len(pts)) if other else np.zeros(shape), fig[pts] - 1, owner)
 
 
-def _pixel_centres(labels) -> np.ndarray:
-    rows, cols = labels.grid_shape
-    r, c = np.divmod(np.arange(rows * cols), cols)
-    return np.c_[labels.grid_origin[0] + c * labels.grid_step, labels.grid_origin[1] + r * labels.grid_step]
-
-
 def scenes_2d(ctx, detect):
     from intrinsym.outputs import dense_map, shape_labels
     from intrinsym.shapes.generate import figure_index, figures_on_base
@@ -220,7 +214,7 @@ def scenes_2d(ctx, detect):
             inside = np.asarray(labels.nearest_sample) >= 0
             for points, P, images, where in (
                     ("samples", X, [f.image(len(X)) for _, f in fs], None),
-                    ("pixels", _pixel_centres(labels), [dense_map(res, labels, f) for _, f in fs], inside)):
+                    ("pixels", labels.pixel_centres(), [dense_map(res, labels, f) for _, f in fs], inside)):
                 within, other, copy_of, owner = _scene_2d(P, images, [o for o, _ in fs], k, unit, where)
                 rows.append({"scene": f"2D, {k} figures on a base", "seed": seed, "maps": len(within),
                              "points": points, "spacing": res.samples.spacing / unit,
@@ -382,7 +376,7 @@ def render(res: dict, ctx, figures) -> str:
         body = []
         for r in rows:
             b = r.get("baseline")
-            body.append([r["scene"], r["seed"], r["maps"], r.get("points", "vertices") if key == "scenes_2d" else
+            body.append([r["scene"], r["seed"], r["maps"], r.get("points", "samples") if key == "scenes_2d" else
                          "feature vertices", f2(r["spacing"]), f2(r[t0]["copy_to_copy"]),
                          f2(r[t0]["within_copy"]),
                          " ".join(f2(v) for v in r[t0]["within_copy_each"]),

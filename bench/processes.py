@@ -17,7 +17,6 @@ seconds from the command's log.
   warm run each, ``--largest-blob`` (some have specks); the distribution and the slowest five.
 """
 
-
 from __future__ import annotations
 
 import json

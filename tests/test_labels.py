@@ -36,6 +36,9 @@ def test_pixels_take_the_intrinsically_nearest_sample_not_the_one_across_a_gap()
     def at(x, y):
         return lab.raster(0)[int(round((y - oy) / lab.grid_step)), int(round((x - ox) / lab.grid_step))]
     assert at(0.95, 5.0) == 0 and at(1.25, 5.0) == 1
+    # the centres of pixel (row r, column c) are origin + (c, r) * step, row by row
+    P = lab.pixel_centres().reshape(*lab.grid_shape, 2)
+    assert P[7, 3] == pytest.approx((ox + 3 * lab.grid_step, oy + 7 * lab.grid_step))
     assert at(1.1, 5.0) == OUTSIDE  # the gap
     # grid centres on the boundary count as inside (the region is closed): a little over area / step^2
     assert u.area / 0.05**2 <= (lab.raster(0) != OUTSIDE).sum() <= 1.1 * u.area / 0.05**2
@@ -113,6 +116,8 @@ def test_raster_is_for_regions_only():
     lab = shape_labels(Mesh.from_arrays(V, F), _result([_inside_face(V, F, 0)], [[[0]]], face=[0]))
     with pytest.raises(ValueError, match="2D regions"):
         lab.raster(0)
+    with pytest.raises(ValueError, match="2D regions"):
+        lab.pixel_centres()
 
 
 def test_written_result_keeps_labels_and_coloured_meshes_that_load_back(tmp_path):

@@ -89,6 +89,12 @@ class ShapeLabels:
             raise ValueError("raster() is for 2D regions; mesh labels are per vertex")
         return (self.best if enhanced else self.labels)[scale].reshape(self.grid_shape)
 
+    def pixel_centres(self) -> np.ndarray:
+        """(rows * cols, 2): the centre of every pixel of the raster, row by row (pixels only)."""
+        if self.element != "pixel":
+            raise ValueError("pixel_centres() is for 2D regions; mesh labels are per vertex")
+        return _pixel_centres(self.grid_origin, self.grid_step, self.grid_shape)
+
 
 def sample_labels(result) -> np.ndarray:
     """(n_scales, n_samples) int32: each sample's symmetry index per scale (-1: in none)."""
@@ -152,11 +158,17 @@ def _grid(region, step):
     return (float(ox), float(oy)), float(step), (rows, cols)
 
 
+def _pixel_centres(origin, step, grid_shape) -> np.ndarray:
+    """(rows * cols, 2): the centres of a raster's pixels, row by row."""
+    rows, cols = grid_shape
+    cx, cy = np.meshgrid(origin[0] + step * np.arange(cols), origin[1] + step * np.arange(rows))
+    return np.stack([cx.ravel(), cy.ravel()], axis=1)
+
+
 def _region_graph(region, samples, step):
     """The 8-connected graph of the grid pixels inside, plus one node per sample (index n_inside + s)."""
     origin, step, (rows, cols) = _grid(region, step)
-    cx, cy = np.meshgrid(origin[0] + step * np.arange(cols), origin[1] + step * np.arange(rows))
-    inside = region.contains(np.stack([cx.ravel(), cy.ravel()], axis=1))
+    inside = region.contains(_pixel_centres(origin, step, (rows, cols)))
     node = np.full(rows * cols, -1, np.int64)
     node[inside] = np.arange(int(inside.sum()))
     grid_node = node.reshape(rows, cols)
@@ -342,8 +354,7 @@ def _frame(el: Elements, nearest, result, labels: ShapeLabels):
     else:
         inside, origin, step, (rows, cols) = el.grid
         output = np.flatnonzero(inside)
-        r, c = np.divmod(output, cols)
-        X, n_out = np.stack([origin[0] + c * step, origin[1] + r * step], axis=1), rows * cols
+        X, n_out = _pixel_centres(origin, step, (rows, cols))[output], rows * cols
     has = el.grid is not None or hasattr(result.samples, "vertex")
     return dense_frame(X, nearest, np.asarray(result.samples.positions, np.float64), el.adjacency, output, n_out,
                        start=_sample_elements(result, labels) if has else None)

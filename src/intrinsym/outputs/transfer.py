@@ -84,18 +84,17 @@ def dense_frame(positions, near, samples, adjacency, output, n_output, start=Non
     if start is not None:
         given = np.asarray(start, np.int64)
         st = np.where(given >= 0, of_output[np.clip(given, 0, n_output - 1)], -1)
-    X = np.asarray(positions, np.float64)
-    el = np.flatnonzero(near >= 0)
-    d = np.linalg.norm(X[el] - np.asarray(samples, np.float64)[near[el]], axis=1)
-    order = np.lexsort((d, near[el]))
-    first = np.r_[True, near[el][order][1:] != near[el][order][:-1]] if len(el) else np.zeros(0, bool)
-    st[near[el][order][first]] = el[order][first]
-    A.sort_indices()
+    # fresh copies: writable whatever the caller's arrays are (one compiled specialisation of the kernel)
+    X, S = np.array(positions, np.float64), np.array(samples, np.float64)
     inside = np.flatnonzero(near >= 0)
+    d = np.linalg.norm(X[inside] - S[near[inside]], axis=1)
+    order = np.lexsort((d, near[inside]))
+    first = np.r_[True, near[inside][order][1:] != near[inside][order][:-1]] if len(inside) else np.zeros(0, bool)
+    st[near[inside][order][first]] = inside[order][first]
+    A.sort_indices()
     cell = inside[np.argsort(near[inside], kind="stable")]
     cell_ptr = np.r_[0, np.cumsum(np.bincount(near[inside], minlength=n))].astype(np.int64)
-    # fresh copies: writable whatever the caller's arrays are (one compiled specialisation of the kernel)
-    return DenseFrame(np.array(positions, np.float64), near, np.array(samples, np.float64),
+    return DenseFrame(X, near, S,
                       R.indptr.astype(np.int64), R.indices.astype(np.int64), A.indptr.astype(np.int64),
                       A.indices.astype(np.int64), st, output, of_output, cell_ptr, cell.astype(np.int64))
 
@@ -223,22 +222,21 @@ def _fitted(X, P, cell_ptr, cell, ring_ptr, ring, adj_ptr, adj, start, img, min_
                 src[m] = s
                 m += 1
         w = start[t0]
-        if m < min_ring:
-            for e in range(cell_ptr[s0], cell_ptr[s0 + 1]):
-                out[cell[e]] = w
-            continue
-        for k in range(d):
-            cs[k] = 0.0
-            ct[k] = 0.0
-            for i in range(m):
-                cs[k] += P[src[i], k] / m
-                ct[k] += P[t[i], k] / m
-        for j in range(d):
+        fit = m >= min_ring
+        if fit:
             for k in range(d):
-                C[j, k] = 0.0
+                cs[k] = 0.0
+                ct[k] = 0.0
                 for i in range(m):
-                    C[j, k] += (P[t[i], j] - ct[j]) * (P[src[i], k] - cs[k])
-        if not _orthogonal_fit(C, Q, M, V, U):
+                    cs[k] += P[src[i], k] / m
+                    ct[k] += P[t[i], k] / m
+            for j in range(d):
+                for k in range(d):
+                    C[j, k] = 0.0
+                    for i in range(m):
+                        C[j, k] += (P[t[i], j] - ct[j]) * (P[src[i], k] - cs[k])
+            fit = _orthogonal_fit(C, Q, M, V, U)
+        if not fit:  # too few images, or collinear ones: the cell keeps f(s0)'s element
             for e in range(cell_ptr[s0], cell_ptr[s0 + 1]):
                 out[cell[e]] = w
             continue
