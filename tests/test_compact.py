@@ -9,7 +9,7 @@ import numpy as np
 import pytest
 
 from intrinsym.results import Scale, Symmetry
-from intrinsym.symmetries.compact import compact_scales, consistent, explained, extent
+from intrinsym.symmetries.compact import _further, compact_scales, consistent, explained, extent
 from intrinsym.symmetries.maps import SelfMap, involution_error, map_distortion
 
 N = 90
@@ -121,6 +121,26 @@ def test_the_transpositions_of_three_copies_stay_one_symmetry():
                          max_involution=0.03)
     assert len(out[0].symmetries) == 1 and len(out[0].symmetries[0].maps) == 2
     np.testing.assert_array_equal(out[0].symmetries[0].samples, np.arange(N))
+
+
+def test_a_nested_transposition_that_moves_what_the_best_map_holds_in_place_joins_it():
+    # copies hanging from a bar: the scene's mirror swaps copies 0 and 2 and holds copy 1 in place; the
+    # transposition 1 <-> 2 lies inside its extent, but carries copy 1, which the mirror keeps at home, to
+    # another copy: both maps are one symmetry of three parts. The extent rule alone left it out.
+    pos = X % 30
+    copy = (X // 30).astype(int)
+    T = np.where(copy[:, None] == copy[None, :], np.abs(pos[:, None] - pos[None, :]),
+                 pos[:, None] + pos[None, :] + 30.0 * np.abs(copy[:, None] - copy[None, :]))
+    mirror = _map(np.arange(N), np.r_[OBJECTS[2], OBJECTS[1], OBJECTS[0]], T)
+    t12 = _map(np.r_[OBJECTS[1], OBJECTS[2]], np.r_[OBJECTS[2], OBJECTS[1]], T)
+    assert mirror.distortion_p90 == 0 and mirror.involution_error == 0 and t12.distortion_p90 == 0
+    out = compact_scales(T, (_scale(60.0, _sym(np.arange(N), mirror, t12)),), h=1.0, max_distortion=0.03,
+                         max_involution=0.03)
+    assert len(out[0].symmetries) == 1
+    assert [m.target.tolist() for m in out[0].symmetries[0].maps] == [mirror.target.tolist(), t12.target.tolist()]
+    # half of t12's rows (copy 1's) move further than twice what the mirror moves them (not at all)
+    assert _further(T, [mirror.image(N)], t12, 2.0) == pytest.approx(0.5)
+    assert _further(T, [mirror.image(N)], mirror, 2.0) == 0.0
 
 
 def test_a_map_nested_in_the_best_one_is_left_out_of_its_symmetry():

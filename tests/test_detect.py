@@ -555,3 +555,34 @@ def test_bad_distances_to_detect_on_distances(change, pattern):
     bad = DistanceMatrix(matrix=change(np.array(dist.matrix)), method="mine", diameter=dist.diameter, seconds=0.0)
     with pytest.raises(InputError, match=pattern):
         detect_on_distances(shape, samples, bad)
+
+
+def test_three_copies_one_symmetry_moves_every_copy_to_another(scene):
+    # the scene's mirror swaps the outer copies and holds the middle one within itself; voting's cores
+    # are mostly pieces of it, and only with its pairs dropped is the transposition of the middle copy
+    # with another found (symmetries/maps.py) and kept beside it (compact.py, FURTHER): then one
+    # symmetry's maps carry each copy onto another, each point near a mate there (a translate of it or
+    # of its mirror, the figures being mirror symmetric). Before, no symmetry moved the middle copy.
+    res = detect(scene, n_samples=300, rng=0, cache=False)
+    X = res.samples.positions
+    fig = figure_index(X, 3)
+    h = res.samples.spacing
+
+    def near_mate(src, tgt):
+        c = 24.0 * (fig[src] - 0.5)  # each figure's axis
+        mirror = np.c_[2 * c - X[src, 0], X[src, 1]]
+        shift = 24.0 * (fig[tgt] - fig[src])
+        err = np.minimum(np.linalg.norm(X[tgt] - (X[src] + np.c_[shift, 0 * shift]), axis=1),
+                         np.linalg.norm(X[tgt] - (mirror + np.c_[shift, 0 * shift]), axis=1))
+        return (fig[tgt] > 0) & (fig[tgt] != fig[src]) & (err <= 2 * h)
+
+    best = 0.0
+    for sc in res.scales:
+        for s in sc.symmetries:
+            moved = np.zeros(len(X), bool)
+            for f in s.maps:
+                src, tgt = f.source[f.confidence >= 0.5], f.target[f.confidence >= 0.5]
+                inside = fig[src] > 0
+                moved[src[inside][near_mate(src[inside], tgt[inside])]] = True
+            best = max(best, min(moved[fig == c].mean() for c in (1, 2, 3)))
+    assert best >= 0.8, best

@@ -92,6 +92,7 @@ from dataclasses import replace
 import numpy as np
 
 from ..results import Scale, Symmetry
+from .maps import made_share
 
 #: a map's row counts (in its extent, width and agreement) at this confidence, the maps' own threshold
 CONFIDENT = 0.5
@@ -116,6 +117,10 @@ REPEAT_AGREE = 0.5
 #: (on a thin figure a copy-to-copy translation and the scene's mirror agree near each figure's axis:
 #: 0.78 of the rows on the generated two-figure mesh)
 SAME_MAP = 0.9
+#: share of a map's rows moved more than ``sibling_width`` times as far as a symmetry's maps move them for
+#: it to be another transposition of that symmetry's parts, when it is no wider than the symmetry's best map
+#: (issue 16: 3-figure scenes; the tuning seeds 0, 4, 5 of the generated scenes gave the same at 0.25 and 0.4)
+FURTHER = 0.25
 #: maps of one compact symmetry at most (the maps' own ``max_maps``)
 MAX_MAPS = 4
 #: a symmetry inside another that covers this share of it is the other found again
@@ -141,15 +146,24 @@ def explained(D: np.ndarray, images: list, m, h: float, min_confidence: float = 
     ``SAME * h`` of y; rows whose source no other map reaches count as not made.
     """
     ok = m.confidence >= min_confidence
+    return made_share(D, images, m.source[ok], m.target[ok], SAME * h)
+
+
+def _further(D, images, m, ratio, min_confidence: float = CONFIDENT) -> float:
+    """Share of ``m``'s confident rows x -> y that move x more than ``ratio`` times as far as any of
+    ``images`` moves it (rows whose source none of them reaches count as not)."""
+    ok = m.confidence >= min_confidence
     x, y = m.source[ok], m.target[ok]
     if len(x) == 0:
         return 0.0
-    made = np.zeros(len(x), bool)
+    reach = np.zeros(len(x), bool)
+    most = np.zeros(len(x))
     for g in images:
         gx = g[x]
         hit = gx >= 0
-        made[hit] |= D[gx[hit], y[hit]] <= SAME * h
-    return float(np.mean(made))
+        reach |= hit
+        most[hit] = np.maximum(most[hit], D[x[hit], gx[hit]])
+    return float(np.mean(reach & (D[x, y] > ratio * most)))
 
 
 def _iou(a: np.ndarray, b: np.ndarray) -> float:
@@ -205,9 +219,14 @@ def _entry_of(D, sym, key, h, max_distortion, max_involution, sibling_width, nea
     Several maps of one symmetry are the transpositions of a symmetry of
     several parts (copy 1 <-> 2, copy 2 <-> 3) when their extents overlap but
     neither holds the other and their widths are alike (within
-    ``sibling_width``); a map nested in the best one, or of another width (a
-    copy-to-copy map beside one copy's mirror), is another isometry, of another
-    level, and is left to the symmetry that has it as its best map.
+    ``sibling_width``), and when a map of alike width no wider than the best
+    one moves ``FURTHER`` of its rows more than ``sibling_width`` times as far
+    as the group's maps do (the scene's mirror of three copies swaps the outer
+    two and mirrors the middle one onto itself; the transposition 2 <-> 3,
+    nested in its extent, moves the middle one to another copy). Another map
+    nested in the best one, or of another width (a copy-to-copy map beside one
+    copy's mirror), is another isometry, of another level, and is left to the
+    symmetry that has it as its best map.
     """
     maps, images, extents = _kept_maps(D, sym, h, max_distortion, max_involution)
     if not maps:
@@ -216,8 +235,13 @@ def _entry_of(D, sym, key, h, max_distortion, max_involution, sibling_width, nea
     group = [0]
     for i in range(1, len(maps)):
         alike = max(w[i], w[0]) <= sibling_width * max(min(w[i], w[0]), 1e-12)
-        if alike and all(_inside(extents[i], extents[j]) < INSIDE and _inside(extents[j], extents[i]) < INSIDE
-                         for j in group):
+        if not alike:
+            continue
+        apart = all(_inside(extents[i], extents[j]) < INSIDE and _inside(extents[j], extents[i]) < INSIDE
+                    for j in group)
+        # nested in the best map's extent, but moving what the group holds within a part to another
+        # part: three copies, the scene's mirror (copy 1 <-> 3, copy 2 onto itself) and 2 <-> 3
+        if apart or (w[i] <= w[0] and _further(D, [images[j] for j in group], maps[i], sibling_width) >= FURTHER):
             group.append(i)
     dom = np.unique(np.concatenate([extents[i] for i in group]))
     if near is not None:

@@ -27,12 +27,21 @@ in its domain, are pieces of such involutions. Here they become maps:
    found on one limb has all its anchors there, and far samples would be
    checked against little. So a map of copy 1 <-> copy 3 finds no image for
    copy 2 and leaves it out, and a limb's fold maps little more than the limb.
-3. **Choice.** The cores are compared on ``n_probe`` spread domain samples
-   first (the share mapped with confidence); the best are grown over the
-   domain from their pairs and those probes (as in 4, within the domain),
-   kept when they map ``min_coverage`` of the domain and do not repeat a map
-   already kept (half of their common sources' images within 2 h), up to
-   ``max_maps``, ordered by the share of the domain they map.
+3. **Choice.** The cores are peeled in batches of ``max_maps + 2`` and
+   compared on ``n_probe`` spread domain samples first (the share mapped
+   with confidence); the best are grown over the domain from their pairs
+   and those probes (as in 4, within the domain), kept when they map
+   ``min_coverage`` of the domain and do not repeat a map already kept (half
+   of their common sources' images within 2 h), up to ``max_maps``, ordered
+   by the share of the domain they map. A core half of whose pairs a kept
+   map already makes is a piece of it and is not grown, and the pairs a
+   grown map makes are dropped before the next batch is peeled (two at
+   most): on three copies the first batch's cores are all pieces of the
+   scene's mirror (copies 1 <-> 3, the middle one onto itself, the bulk of
+   the pairs), and the transposition 2 <-> 3 only comes out once they are
+   gone (issue 16; with compact.py's ``FURTHER`` the copy-to-copy share of the
+   3-figure tuning scenes went 0.54 -> 0.87 and 0.53 -> 0.77 on seeds 0 and 4,
+   seed 5 stayed at 0.53).
 4. **Beyond the domain** (``reach="shape"``, the default). The domain is
    where the scale's clustering put the symmetry; the isometry may go
    further (TOSCA centaur0: the torso's mirror is the whole body's). Each
@@ -114,27 +123,54 @@ def consistent_involutions(D: np.ndarray, pairs: np.ndarray, *, eps_d: float, to
     ``min_pairs`` are left out. Only the first ``max_pairs`` pairs enter (the
     consistency matrix is m x m).
     """
-    pairs = np.ascontiguousarray(np.asarray(pairs, np.int64)[:max_pairs])
-    m = len(pairs)
-    if m < min_pairs:
-        return []
-    A, _ = _consistency(D, pairs, float(eps_d), float(tol))
-    rest = np.arange(m)
+    cores = _Cores(D, pairs, eps_d, tol, agreement, min_pairs, max_pairs)
     out = []
-    while len(rest) >= min_pairs and len(out) < max_maps:
-        sub = A[np.ix_(rest, rest)]
-        alive = _peel(sub, agreement)
-        core = rest[alive]
-        if len(core) < min_pairs:
+    while len(out) < max_maps:
+        core = cores.next()
+        if core is None:
             break
-        # one image per point: the best agreeing pairs first
-        degree = sub[np.ix_(alive, alive)].sum(axis=1)
-        order = np.argsort(-degree, kind="stable")
-        keep = _greedy_matching(pairs[core], order, len(D))
-        if len(keep) >= min_pairs:
-            out.append(np.sort(core[keep]))
-        rest = rest[~alive]
+        out.append(core)
     return out
+
+
+class _Cores:
+    """The consistent cores of a list of pairs, peeled one at a time, largest first (Lemma 1: the
+    pairs of one isometric involution satisfy (1) with each other). Pairs a map already found
+    explains can be dropped between two cores (:meth:`drop`), so that the next core is another
+    isometry, not another piece of the same one."""
+
+    def __init__(self, D, pairs, eps_d, tol, agreement, min_pairs=3, max_pairs=3000):
+        self.pairs = np.ascontiguousarray(np.asarray(pairs, np.int64).reshape(-1, 2)[:max_pairs])
+        self.n, self.agreement, self.min_pairs = len(D), float(agreement), int(min_pairs)
+        self.rest = np.arange(len(self.pairs))
+        self.A = _consistency(D, self.pairs, float(eps_d), float(tol))[0] if len(self.pairs) >= min_pairs else None
+
+    def next(self):
+        """The next core (indices into ``pairs``, sorted, one-to-one), None when no core of
+        ``min_pairs`` is left."""
+        while len(self.rest) >= self.min_pairs:
+            sub = self.A[np.ix_(self.rest, self.rest)]
+            alive = _peel(sub, self.agreement)
+            core = self.rest[alive]
+            if len(core) < self.min_pairs:
+                return None
+            # one image per point: the best agreeing pairs first
+            degree = sub[np.ix_(alive, alive)].sum(axis=1)
+            order = np.argsort(-degree, kind="stable")
+            keep = _greedy_matching(self.pairs[core], order, self.n)
+            self.rest = self.rest[~alive]
+            if len(keep) >= self.min_pairs:
+                return np.sort(core[keep])
+        return None
+
+    def drop(self, image, D, radius):
+        """Drop the pairs {x, y} left that the map ``image`` (each sample's image, -1 none) explains:
+        f(x) within ``radius`` of y, or f(y) of x."""
+        p = self.pairs[self.rest]
+        fx, fy = image[p[:, 0]], image[p[:, 1]]
+        hit = ((fx >= 0) & (D[np.maximum(fx, 0), p[:, 1]] <= radius)) | \
+              ((fy >= 0) & (D[np.maximum(fy, 0), p[:, 0]] <= radius))
+        self.rest = self.rest[~hit]
 
 
 def spread(D: np.ndarray, points: np.ndarray, k: int) -> np.ndarray:
@@ -373,44 +409,60 @@ def symmetry_maps(D: np.ndarray, pairs: np.ndarray, domain: np.ndarray, candidat
     eps, tol = float(eps_d), float(tol)
     in_dom = np.zeros(len(D), bool)
     in_dom[domain] = True
-    cores = consistent_involutions(D, pairs, eps_d=eps, tol=tol, agreement=agreement, min_pairs=3,
-                                   max_maps=max_maps + 2)
+    cores = _Cores(D, pairs, eps, tol, agreement)
     probe = spread(D, domain, n_probe)
-    found = []
-    for core in cores:
-        p = pairs[core]
-        # both directions of the involution (rows only for sources in the domain)
-        src, tgt = np.r_[p[:, 0], p[:, 1]], np.r_[p[:, 1], p[:, 0]]
-        anchors = _Anchors(D, src, tgt, n_anchors, np.union1d(candidates, tgt))
-        # compared first on spread probes: the share of them mapped with confidence
-        img, ok = anchors.extend(probe, eps, tol)
-        good = ok >= min_confidence * len(anchors.A)
-        share = float(np.mean(good))
-        if share >= min_coverage:
-            found.append((share, src, tgt, anchors, probe[good], img[good], ok[good] / len(anchors.A)))
-    found.sort(key=lambda f: -f[0])
-    maps = []
-    if nbr is None and found:
-        nbr = neighbours(D)
-    for _, src, tgt, anchors, p_src, p_tgt, p_ok in found:
-        if len(maps) >= max_maps:
+    maps, images, peeled = [], [], 0
+    # Batches of max_maps + 2 cores, each tried on the probes first and grown best first. The pairs
+    # a kept map explains are dropped before the next batch is peeled: on three copies, every core of
+    # the first batch is a piece of the scene's mirror (copy 1 <-> 3), and the transposition
+    # 2 <-> 3 is only peeled once the mirror's pairs are gone. Two batches at most.
+    while len(maps) < max_maps and peeled < 2 * (max_maps + 2):
+        batch = []
+        for _ in range(max_maps + 2):
+            core = cores.next()
+            if core is None:
+                break
+            peeled += 1
+            p = pairs[core]
+            # both directions of the involution (rows only for sources in the domain)
+            src, tgt = np.r_[p[:, 0], p[:, 1]], np.r_[p[:, 1], p[:, 0]]
+            anchors = _Anchors(D, src, tgt, n_anchors, np.union1d(candidates, tgt))
+            # compared first on spread probes: the share of them mapped with confidence
+            img, ok = anchors.extend(probe, eps, tol)
+            good = ok >= min_confidence * len(anchors.A)
+            share = float(np.mean(good))
+            if share >= min_coverage:
+                batch.append((share, src, tgt, anchors, probe[good], img[good], ok[good] / len(anchors.A)))
+        if not batch:
             break
-        rows = _domain_rows(D, in_dom, src, tgt, anchors, p_src, p_tgt, p_ok, eps, tol, min_confidence, nbr)
-        coverage = len(rows[0]) / len(domain)
-        if coverage < min_coverage:
-            continue
-        if reach == "shape":
-            same = next((g for g, g_img in (known or []) if _repeats_image(D, rows[0], rows[1], g_img, len(g.source),
-                                                                             2.0 * h, same=0.8)), None)
-            if same is not None:
-                rows = _merged(rows, _rows_of(same))
-            else:
-                rows = _grown(D, rows, None, np.ones(len(D), bool), nbr, eps, tol, min_confidence, n_anchors)
-        f = _self_map(D, *rows, in_dom, L)
-        if not any(_repeats(D, f, g, 2.0 * h) for g in maps):
-            maps.append(f)
-            if known is not None and reach == "shape":
-                known.append((f, f.image(len(D))))
+        batch.sort(key=lambda f: -f[0])
+        if nbr is None:
+            nbr = neighbours(D)
+        for _, src, tgt, anchors, p_src, p_tgt, p_ok in batch:
+            if len(maps) >= max_maps:
+                break
+            if images and made_share(D, images, src, tgt, 2.0 * h) >= 0.5:
+                continue  # a piece of a map kept already
+            rows = _domain_rows(D, in_dom, src, tgt, anchors, p_src, p_tgt, p_ok, eps, tol, min_confidence, nbr)
+            coverage = len(rows[0]) / len(domain)
+            if coverage < min_coverage:
+                continue
+            if reach == "shape":
+                same = next((g for g, g_img in (known or []) if _repeats_image(D, rows[0], rows[1], g_img,
+                                                                                 len(g.source), 2.0 * h, same=0.8)),
+                            None)
+                if same is not None:
+                    rows = _merged(rows, _rows_of(same))
+                else:
+                    rows = _grown(D, rows, None, np.ones(len(D), bool), nbr, eps, tol, min_confidence, n_anchors)
+            f = _self_map(D, *rows, in_dom, L)
+            image = f.image(len(D))
+            cores.drop(image, D, 2.0 * h)
+            if not any(_repeats(D, f, g, 2.0 * h) for g in maps):
+                maps.append(f)
+                images.append(image)
+                if known is not None and reach == "shape":
+                    known.append((f, image))
     maps.sort(key=lambda f: -f.coverage)
     return tuple(maps)
 
@@ -431,6 +483,17 @@ def _domain_rows(D, in_dom, src, tgt, anchors, p_src, p_tgt, p_ok, eps, tol, min
     voted = _kept(s_rows, t_rows, own_ok / len(anchors.A), np.ones(len(s_rows), bool), min_confidence)
     probes = _kept(p_src, p_tgt, p_ok, np.zeros(len(p_src), bool), min_confidence)
     return _grown(D, _merged(voted, probes), anchors, in_dom, nbr, eps, tol, min_confidence)
+
+
+def made_share(D: np.ndarray, images: list, source: np.ndarray, target: np.ndarray, radius: float) -> float:
+    """Share of the correspondences source -> target that one of ``images`` (image arrays, -1 where
+    a map does not reach) makes within ``radius`` (0 when there are none)."""
+    made = np.zeros(len(source), bool)
+    for g in images:
+        gx = g[source]
+        hit = gx >= 0
+        made[hit] |= D[gx[hit], target[hit]] <= radius
+    return float(made.mean()) if len(made) else 0.0
 
 
 def _kept(source, target, conf, voted, min_confidence):
