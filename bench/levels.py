@@ -434,59 +434,62 @@ def _share(rows, key):
 #: directions, of the same runs: seed 1, 3,000 samples, enhanced labels): (date, the automatic captions'
 #: digest then, captions). A figure whose result has changed since shows only its automatic captions.
 LOOKED = {
-    "levels_family.png": ("2026-12-23", "775f1d5563", [
-        "0: the scene's mirror: the three hearts, their stems and the bar (498 of 500 samples)",
+    "levels_family.png": ("2026-12-24", "57c6523d71", [
+        "0: the scene's mirror: the three hearts, their stems and the bar (all 500 samples)",
         "1: each heart's own mirror, one colour a heart: the left one (139 samples), the middle one (139), "
         "the right one (148, IoU 0.85; before the detection again on halves 90, IoU 0.65); and two pieces "
         "of 68 and 57 samples, on the bar and at the right heart's upper lobe",
     ]),
-    "levels_ballet.png": ("2026-12-23", "5cf3cd885a", [
+    "levels_ballet.png": ("2026-12-24", "234c122a11", [
         "0: the outer dancers and the base (379 samples): the scene's mirror swapping them; the middle "
         "dancer is left out",
-        "1: the base and the three dancers' bodies, some arms missing (417): a dancer-to-dancer map",
-        "2: the middle dancer's torso, head and leg, no arms (84): its own mirror on the body",
+        "1: the base and the three dancers' bodies, some arms missing (443; 417 before the maps after the "
+        "scene's mirror): a dancer-to-dancer map",
+        "2: the middle dancer's torso, head and leg, no arms (84): its own mirror on the body; and a piece "
+        "of the right dancer's leg and arm (49)",
         "3: each dancer's own mirror, arms included: the middle one (115), the left (110), the right (88); "
-        "and three pieces of leg and base (52, 45, 42)",
+        "and four pieces of leg and base (72, 52, 45, 42)",
     ]),
-    "levels_michael0.png": ("2026-12-21", "e3279d8080", [
+    "levels_michael0.png": ("2026-12-24", "c18d40203b", [
         "0: a patchwork of limb maps: head, each arm, torso halves, legs, eight colours",
         "1: the arms (two colours), torso and head, the legs (two): arm-to-arm and leg-to-leg maps",
-        "2: torso with one leg, the other arm, a thigh patch: limb maps again",
-        "3: both arms and a thigh patch, one symmetry: the arms' map",
+        "2: torso and head with one leg, the other arm and leg: limb maps again",
+        "3: both arms, a side of the torso and a thigh, one symmetry: the arms' map",
         "4: the body without lower legs and hands: the body's mirror",
         "5: head with one arm, torso with one leg, the other leg: one-sided pieces",
-        "6: one arm, a side of the torso and one leg (1,407 samples), a map of width 32 (the previous run's "
-        "identity map, width 0, is gone)",
+        "6: the body but the head, a hand and a foot (1,706 samples; 1,407 before), a map of width 26",
         "7: the body without hands and feet: a map of width about 20",
-        "8: each arm and each leg, four symmetries: limb-level maps",
+        "8: the torso and thighs (800 samples, new), each arm and each leg: limb-level maps",
     ]),
-    "levels_cat0.png": ("2026-12-23", "d28ceea788", [
+    "levels_cat0.png": ("2026-12-24", "4ed3319893", [
         "0: back, head and tail; chest and flanks; the four paws: limb maps (front to hind legs)",
         "1: the whole cat but the face: a near whole-body map",
         "2: the whole cat with chest patches, two symmetries: the body's mirror found twice",
-        "3: the whole cat (2,998 of 3,000 samples): the body's mirror (its rows move 18 across the body, "
-        "under 1 along it); and, new with the detection again on a half, the front half: head, chest and "
-        "front legs (1,377 samples), four maps moving samples about 35 along the body (a third of its "
-        "length: head, neck and front legs onto each other), distortion p90 0.024-0.048 of L_X: a limbs' "
-        "map, not the half's mirror",
+        "3: the whole cat (2,998 of 3,000 samples): the body's mirror (its rows move 19 across the body); "
+        "the front half: head, chest and front legs (1,377 samples), four maps moving samples 31-46 along "
+        "the body, distortion p90 0.024-0.048 of L_X: a limbs' map, not the half's mirror; and, new, the "
+        "hind half with the tail (1,355 samples), whose best map is the body's mirror there (moves 19, "
+        "p90 0.008): the whole one's map again on a part, a repeat the compaction keeps (under half of the "
+        "whole's domain)",
         "4: the tail, and two patches at the neck: small pieces",
     ]),
-    "levels_121.png": ("2026-12-21", "6c82199229", [
-        "0: single arms and pairs of arms, five symmetries, the head bare: arm-to-arm maps",
+    "levels_121.png": ("2026-12-24", "79239012a4", [
+        "0: single arms and pairs of arms, seven symmetries, the head bare: arm-to-arm maps",
         "1: arm-to-arm maps (the eight arms' rotations and reflections), each arm a colour",
         "2: a dozen symmetries over arms and a patchy head",
         "3: the whole octopus, arms and head: the global symmetry, and a bit of arm apart",
-        "4: the arms (one symmetry) and the head (another) inside the whole: the arms' ring and the head's own",
+        "4: the whole octopus and inside it two symmetries over the arms and the head (2,400 and 2,075 "
+        "samples; the second was 1,276, the arms' ring)",
     ]),
-    "levels_centaur0.png": ("2026-12-21", "d36c1311b1", [
+    "levels_centaur0.png": ("2026-12-24", "f80f624d8b", [
         "0: a patchwork of limb maps: arms, head, front and hind legs, tail, each a colour, none whole",
         "1: the same again, finer: pieces over torso, back, legs and tail",
         "2: the body in three pieces: the human trunk with the front legs, the horse's body, the tail",
         "3: the whole centaur (2,998 of 3,000 samples), with the hind legs and a front leg nested apart",
-        "4: the front legs and the hind quarters with the tail: leg-to-leg maps",
+        "4: the front legs and the hind quarters with the tail, two symmetries (four before): leg-to-leg maps",
         "5: the trunk, human and horse, without arms, head and lower legs: the mirror on the trunk",
         "6: head, shoulders, chest and the horse's back: the mirror on the upper body",
-        "7: one arm, a hind patch, the tail: one-sided",
+        "7: a hind patch and the tail: one-sided (the arm's piece is gone)",
     ]),
 }
 
