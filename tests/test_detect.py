@@ -572,8 +572,9 @@ def test_three_copies_one_symmetry_moves_every_copy_to_another(scene):
         c = 24.0 * (fig[src] - 0.5)  # each figure's axis
         mirror = np.c_[2 * c - X[src, 0], X[src, 1]]
         shift = 24.0 * (fig[tgt] - fig[src])
-        err = np.minimum(np.linalg.norm(X[tgt] - (X[src] + np.c_[shift, 0 * shift]), axis=1),
-                         np.linalg.norm(X[tgt] - (mirror + np.c_[shift, 0 * shift]), axis=1))
+        offset = np.c_[shift, 0 * shift]
+        err = np.minimum(np.linalg.norm(X[tgt] - (X[src] + offset), axis=1),
+                         np.linalg.norm(X[tgt] - (mirror + offset), axis=1))
         return (fig[tgt] > 0) & (fig[tgt] != fig[src]) & (err <= 2 * h)
 
     best = 0.0

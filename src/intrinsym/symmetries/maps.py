@@ -167,9 +167,7 @@ class _Cores:
         """Drop the pairs {x, y} left that the map ``image`` (each sample's image, -1 none) explains:
         f(x) within ``radius`` of y, or f(y) of x."""
         p = self.pairs[self.rest]
-        fx, fy = image[p[:, 0]], image[p[:, 1]]
-        hit = ((fx >= 0) & (D[np.maximum(fx, 0), p[:, 1]] <= radius)) | \
-              ((fy >= 0) & (D[np.maximum(fy, 0), p[:, 0]] <= radius))
+        hit = _made(D, [image], p[:, 0], p[:, 1], radius) | _made(D, [image], p[:, 1], p[:, 0], radius)
         self.rest = self.rest[~hit]
 
 
@@ -485,14 +483,21 @@ def _domain_rows(D, in_dom, src, tgt, anchors, p_src, p_tgt, p_ok, eps, tol, min
     return _grown(D, _merged(voted, probes), anchors, in_dom, nbr, eps, tol, min_confidence)
 
 
-def made_share(D: np.ndarray, images: list, source: np.ndarray, target: np.ndarray, radius: float) -> float:
-    """Share of the correspondences source -> target that one of ``images`` (image arrays, -1 where
-    a map does not reach) makes within ``radius`` (0 when there are none)."""
+def _made(D, images, source, target, radius) -> np.ndarray:
+    """Which correspondences source -> target one of ``images`` (image arrays, -1 where a map does not
+    reach) makes within ``radius``."""
     made = np.zeros(len(source), bool)
     for g in images:
         gx = g[source]
         hit = gx >= 0
         made[hit] |= D[gx[hit], target[hit]] <= radius
+    return made
+
+
+def made_share(D: np.ndarray, images: list, source: np.ndarray, target: np.ndarray, radius: float) -> float:
+    """Share of the correspondences source -> target that one of ``images`` makes within ``radius``
+    (:func:`_made`; 0 when there are none)."""
+    made = _made(D, images, source, target, radius)
     return float(made.mean()) if len(made) else 0.0
 
 
