@@ -186,13 +186,13 @@ def _check_output_path(out: str, suffix: str, overwrite: bool) -> Path:
 
 
 def _write_npz_atomic(path: Path, arrays: dict) -> None:
-    import numpy as np
+    from ..outputs.result_json import save_npz
 
     fd, tmp = tempfile.mkstemp(dir=path.parent if str(path.parent) else ".", prefix=f".{path.name}.",
                                suffix=".tmp")
     try:
         with os.fdopen(fd, "wb") as fh:
-            np.savez_compressed(fh, **arrays)
+            save_npz(fh, arrays)
         os.replace(tmp, path)
     except BaseException:
         if os.path.exists(tmp):

@@ -19,6 +19,8 @@ import numpy as np
 from ..shapes import Mesh
 
 FORMAT = "intrinsym/result@1"
+NPZ_LEVEL = 1  # deflate level of the .npz files: level 1 writes them 3x faster than numpy's default 6, 12% larger
+
 
 logger = logging.getLogger("intrinsym")
 
@@ -255,7 +257,7 @@ def write_result(result, folder: str | os.PathLike, shape=None, *, extra=None, s
         if segmentation is not None:
             doc["segmentation"] = segmentation.as_json()
         (tmp / "result.json").write_text(dumps(doc))
-        np.savez_compressed(tmp / "result.npz", **arrays)
+        save_npz(tmp / "result.npz", arrays)
         if folder.is_dir() and not any(folder.iterdir()):
             folder.rmdir()
         if not folder.exists():
@@ -266,6 +268,20 @@ def write_result(result, folder: str | os.PathLike, shape=None, *, extra=None, s
     finally:
         shutil.rmtree(tmp, ignore_errors=True)
     return folder
+
+
+def save_npz(file, arrays: dict) -> None:
+    """``np.savez_compressed(file, **arrays)`` at deflate level :data:`NPZ_LEVEL` (``np.load`` reads it).
+
+    The per-pixel and per-vertex arrays are most of a result (53 MB raw on a 490K-pixel MPEG-7
+    silhouette): numpy's level took 0.58 s of a 2D command, level 1 0.18 s (issue 19)."""
+    import zipfile
+
+    with zipfile.ZipFile(file, "w", compression=zipfile.ZIP_DEFLATED, compresslevel=NPZ_LEVEL,
+                         allowZip64=True) as zf:
+        for name, a in arrays.items():
+            with zf.open(f"{name}.npy", "w", force_zip64=True) as fh:
+                np.lib.format.write_array(fh, np.asanyarray(a), allow_pickle=False)
 
 
 @singledispatch
