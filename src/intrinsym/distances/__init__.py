@@ -168,11 +168,22 @@ def _(shape: Mesh, method, prep) -> tuple[str, str]:
     return name, SYMMETRISE.get(_FULL_MESH.get(name, name), "min")
 
 
-def _symmetric(rows: np.ndarray, how: str) -> np.ndarray:
-    """Symmetrise and repair a full row matrix (inf between parts stays)."""
+def _symmetric(rows: np.ndarray, how: str, cut_gap: float | None = None) -> np.ndarray:
+    """Symmetrise and repair a full row matrix (inf between parts stays).
+
+    ``how`` "mean": the average of the two directions, except where they differ by more than
+    ``cut_gap`` (fast marching: one mean edge of the marched mesh), which takes the larger. There the
+    front of one direction met itself (a cut locus) and its update combined the two sides' virtual
+    sources into one nearer than either: an underestimate, by up to 3.2% of L_X on a 40K-vertex
+    sphere, while the other direction is right (docs/decisions.md, "The cut locus").
+    """
     D = np.array(rows, dtype=np.float64)
     if how == "mean":
         D = 0.5 * (D + D.T)
+        if cut_gap is not None:
+            with np.errstate(invalid="ignore"):
+                apart = np.abs(rows - rows.T) > cut_gap
+            D[apart] = np.maximum(rows, rows.T)[apart]
         # a one-sided inf (a source the front never left) must not poison the mean
         bad = ~np.isfinite(D)
         if bad.any():
@@ -286,9 +297,10 @@ def _solved(shape, samples, name, how, prep, workers):
         logger.info("%d bridges: %d extra distance sources", len(prep.bridges), len(nodes) - n)
         # bridged parts are marched at full resolution (their ends are exact points of the mesh)
         solver = GeodesicSolver(prep.mesh, nodes, _FULL_MESH.get(name, name), workers=workers)
-        D_all = _symmetric(_compute(solver, len(nodes), name), how)
+        D_all = _symmetric(_compute(solver, len(nodes), name), how, solver.cut_gap)
         D = bridged_distances(D_all, n, ends, prep.bridges.length)
     else:
         check_memory(n, 2, "the distance matrix")  # the rows and their symmetric average
-        D = _symmetric(_compute(make_solver(shape, samples, name, workers=workers), n, name), how)
+        solver = make_solver(shape, samples, name, workers=workers)
+        D = _symmetric(_compute(solver, n, name), how, getattr(solver, "cut_gap", None))
     return D

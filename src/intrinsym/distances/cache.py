@@ -18,7 +18,7 @@ import numpy as np
 
 from .._log import logger
 
-CACHE_VERSION = 1
+CACHE_VERSION = 2  # 2: fmm takes the larger direction at cut loci
 
 
 def default_cache_dir() -> Path:
