@@ -73,8 +73,9 @@ def _region(path, n):
 def _ablation(path, n):
     """The fast-marching variants against the exact matrix (BENCHMARKS: why it is accurate)."""
     from intrinsym import intrinsic_distances, load_mesh, sample_shape
+    from intrinsym.distances import _symmetric
     from intrinsym.distances.fmm import corner_incidence, fmm_distance_rows, free_vertices, opposite_edge_lengths2
-    from intrinsym.distances.geodesic3d import insert_points
+    from intrinsym.distances.geodesic3d import _mean_edge, insert_points
     from intrinsym.distances.intrinsic import intrinsic_delaunay
 
     mesh = load_mesh(path)
@@ -89,7 +90,11 @@ def _ablation(path, n):
                                    ("+ reach 1 beside free vertices", F, len2, 1.0),
                                    ("+ intrinsic Delaunay (default)", Fd, Ld**2, 1.0)):
         D = fmm_distance_rows(*corner_incidence(faces, l2, len(V)), free, reach, pv, pv)
-        for sym, M in (("one-sided", D.copy()), ("averaged", 0.5 * (D + D.T))):
+        variants = [("one-sided", D.copy()), ("averaged", 0.5 * (D + D.T))]
+        if faces is Fd:  # the default's symmetrising: the larger direction where they differ by more than an edge
+            variants.append(("averaged, the larger at cut loci", _symmetric(D, "mean", _mean_edge(mesh.vertices,
+                                                                                                   mesh.faces))))
+        for sym, M in variants:
             np.fill_diagonal(M, 0)
             err = np.abs(M - exact) / exact.max()
             out.append({"variant": f"{name}, {sym}", "mean_pct": 100 * float(err.mean()),
