@@ -21,7 +21,35 @@ def run(ctx) -> dict:
             progress(f"coarse: {rel}")
             res["meshes"][rel] = _mesh(path, n, ref_rows, methods=("fmm", "fmm-coarse"), workers_tried=(2,))
             res["meshes"][rel]["coarse_vertices"] = _copy_size(path, n)
+    progress("coarse: the sphere's cut locus")
+    res["sphere"] = _sphere(ctx.pick(6, 4), ctx.pick(1000, 200))
     return res
+
+
+def _sphere(subdivisions, n):
+    """Fast marching on a unit icosphere against great-circle arcs (issue 19: where fronts meet).
+
+    Errors in % of L_X (pi); ``one_sided`` is the rows alone, before symmetrising."""
+    import numpy as np
+    import trimesh
+
+    from intrinsym import Mesh, intrinsic_distances, sample_shape
+    from intrinsym.distances.geodesic3d import GeodesicSolver
+
+    ico = trimesh.creation.icosphere(subdivisions)
+    mesh = Mesh.from_arrays(np.asarray(ico.vertices), np.asarray(ico.faces))
+    s = sample_shape(mesh, n, rng=0)
+    P = s.positions / np.linalg.norm(s.positions, axis=1, keepdims=True)
+    arcs = np.arccos(np.clip(P @ P.T, -1.0, 1.0))
+    out = {"vertices": int(len(mesh.vertices)), "samples": n}
+    with GeodesicSolver(mesh, s, "fmm") as g:
+        R = g.rows(np.arange(n))
+    np.fill_diagonal(R, 0.0)
+    for name, D in [("one_sided", R)] + [(m, intrinsic_distances(mesh, s, method=m, cache=False).matrix)
+                                          for m in ("fmm", "fmm-coarse")]:
+        err = np.abs(D - arcs) / np.pi
+        out[name] = {"mean_pct": 100 * float(err.mean()), "max_pct": 100 * float(err.max())}
+    return out
 
 
 def _copy_size(path, n):
@@ -51,6 +79,16 @@ def render(res: dict, ctx, figures) -> str:
                          f"{x['mean_pct']:.3f}", f"{x['p99_pct']:.3f}", f"{x['max_pct']:.3f}"])
     out += [table(["mesh", "vertices", "method", "marched on", "2 cores (s)", "fmm / this", "mean err %",
                    "p99 err %", "max err %"], rows, "lllrrrrrr"), ""]
+    sph = res.get("sphere")
+    if sph:
+        out += [f"The cut locus (issue 19): a unit icosphere of {sph['vertices']:,} vertices, {sph['samples']:,} samples "
+                "(seed 0), against great-circle arcs, % of L_X = pi (the polyhedron's own distances differ from the "
+                "arcs by about 0.02%): fast marching's rows one by one (one-sided) max "
+                f"{sph['one_sided']['max_pct']:.2f}%; the matrix, the larger direction where the two differ by more "
+                f"than a mean edge, `fmm` mean {sph['fmm']['mean_pct']:.3f}% / max {sph['fmm']['max_pct']:.2f}%, "
+                f"`fmm-coarse` {sph['fmm-coarse']['mean_pct']:.3f}% / {sph['fmm-coarse']['max_pct']:.2f}% "
+                f"(goal max <= {BAR['max_pct']}%: **{'met' if sph['fmm']['max_pct'] <= BAR['max_pct'] else 'not met'}**"
+                " for `fmm`).", ""]
     coarse = [m["fmm-coarse"] for m in res["meshes"].values()]
     if coarse:
         ok = all(x["mean_pct"] <= BAR["mean_pct"] and x["max_pct"] <= BAR["max_pct"] for x in coarse)
