@@ -180,7 +180,10 @@ def render(res: dict, ctx, figures) -> str:
                 "- Inserting the samples into their faces makes slivers; the intrinsic Delaunay triangulation (same "
                 "metric, edge lengths by the law of cosines) removes them; passing beside vertices whose angle sum "
                 "is at most 2 pi (reach 1) and averaging D and D^T help too: compare the rows above.",
-                "- Known weakness: where the front meets itself (the cut locus), fast marching can underestimate on "
-                "coarse meshes; the error shrinks with refinement (a test, "
-                "`tests/test_geodesic.py::test_prism_fmm_converges`). `--method exact` is there when it matters."]
+                "- Where the front meets itself (the cut locus), a row of fast marching can come out short: the "
+                "update joins the two sides' virtual sources into one nearer point. The row from the other end "
+                "is right there, so where the two directions differ by more than a mean edge the matrix takes "
+                "the larger (since 2026-12-24; the sphere in the next section: 1.73% -> 0.55% of L_X at most). "
+                "The error also shrinks with refinement (a test, `tests/test_geodesic.py::test_prism_fmm_converges`). "
+                "`--method exact` is there when it matters."]
     return "\n".join(out)
