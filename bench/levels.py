@@ -450,28 +450,21 @@ LOOKED = {
         "3: each dancer's own mirror, arms included: the middle one (115), the left (110), the right (88); "
         "and four pieces of leg and base (72, 52, 45, 42)",
     ]),
-    "levels_michael0.png": ("2026-12-24", "c18d40203b", [
-        "0: a patchwork of limb maps: head, each arm, torso halves, legs, eight colours",
-        "1: the arms (two colours), torso and head, the legs (two): arm-to-arm and leg-to-leg maps",
-        "2: torso and head with one leg, the other arm and leg: limb maps again",
-        "3: both arms, a side of the torso and a thigh, one symmetry: the arms' map",
-        "4: the body without lower legs and hands: the body's mirror",
-        "5: head with one arm, torso with one leg, the other leg: one-sided pieces",
-        "6: the body but the head, a hand and a foot (1,706 samples; 1,407 before), a map of width 26",
-        "7: the body without hands and feet: a map of width about 20",
-        "8: the torso and thighs (800 samples, new), each arm and each leg: limb-level maps",
+    "levels_michael0.png": ("2026-12-24", "ec6ae0bd94", [
+        "0: the torso and legs (2,304 samples) with hands, forearms and feet apart: limb maps, a patchwork",
+        "1: head, torso, each arm, each leg and a hip patch, each a colour: limb-to-limb maps",
+        "2: the whole body (2,949), and nested in it the torso with the head (1,654) and an arm and leg (880)",
+        "3: the whole body but a hand and a foot (2,422): a body-wide map",
+        "4: the whole body but a hand (2,627)",
+        "5: the body without one arm and one leg (1,276): one-sided",
     ]),
-    "levels_cat0.png": ("2026-12-24", "4ed3319893", [
-        "0: back, head and tail; chest and flanks; the four paws: limb maps (front to hind legs)",
-        "1: the whole cat but the face: a near whole-body map",
-        "2: the whole cat with chest patches, two symmetries: the body's mirror found twice",
-        "3: the whole cat (2,998 of 3,000 samples): the body's mirror (its rows move 19 across the body); "
-        "the front half: head, chest and front legs (1,377 samples), four maps moving samples 31-46 along "
-        "the body, distortion p90 0.024-0.048 of L_X: a limbs' map, not the half's mirror; and, new, the "
-        "hind half with the tail (1,355 samples), whose best map is the body's mirror there (moves 19, "
-        "p90 0.008): the whole one's map again on a part, a repeat the compaction keeps (under half of the "
-        "whole's domain)",
-        "4: the tail, and two patches at the neck: small pieces",
+    "levels_cat0.png": ("2026-12-24", "5b9e0fec9e", [
+        "0: head, shoulders, a paw and the tail in patches (1,009 samples): limb maps",
+        "1: head and back, the four paws, an orange patch: limb-to-limb maps",
+        "2: the whole cat in two symmetries whose patches interleave over head, back and tail (2,416 and 1,924)",
+        "3: the whole cat (2,215) with the paws and part of the tail apart (1,789): the body's mirror found twice",
+        "4: the body without the head and the tail's tip (2,470): the body's mirror",
+        "5: the tail (268)",
     ]),
     "levels_121.png": ("2026-12-24", "79239012a4", [
         "0: single arms and pairs of arms, seven symmetries, the head bare: arm-to-arm maps",
@@ -481,15 +474,15 @@ LOOKED = {
         "4: the whole octopus and inside it two symmetries over the arms and the head (2,400 and 2,075 "
         "samples; the second was 1,276, the arms' ring)",
     ]),
-    "levels_centaur0.png": ("2026-12-24", "f80f624d8b", [
-        "0: a patchwork of limb maps: arms, head, front and hind legs, tail, each a colour, none whole",
-        "1: the same again, finer: pieces over torso, back, legs and tail",
-        "2: the body in three pieces: the human trunk with the front legs, the horse's body, the tail",
-        "3: the whole centaur (2,998 of 3,000 samples), with the hind legs and a front leg nested apart",
-        "4: the front legs and the hind quarters with the tail, two symmetries (four before): leg-to-leg maps",
-        "5: the trunk, human and horse, without arms, head and lower legs: the mirror on the trunk",
-        "6: head, shoulders, chest and the horse's back: the mirror on the upper body",
-        "7: a hind patch and the tail: one-sided (the arm's piece is gone)",
+    "levels_centaur0.png": ("2026-12-24", "1e9a104049", [
+        "0: a patchwork of limb maps: arms, head, the horse's legs, each a colour; torso and back in patches",
+        "1: pieces again: the human trunk with an arm, the horse's flank, legs and tail",
+        "2: the whole centaur (2,886 of 3,000 samples): the global map",
+        "3: the whole centaur but a hand (2,643)",
+        "4: the human trunk and arms (534), the front legs (348), the hind quarters (343): part maps",
+        "5: the trunk, the horse's shoulder and the front of its back (1,208): one-sided",
+        "6: the human trunk and head with the horse's chest and a front leg (1,801)",
+        "7: the hind quarters with the tail (536) and a small patch",
     ]),
 }
 
