@@ -75,7 +75,7 @@ def _ablation(path, n):
     from intrinsym import intrinsic_distances, load_mesh, sample_shape
     from intrinsym.distances import _symmetric
     from intrinsym.distances.fmm import corner_incidence, fmm_distance_rows, free_vertices, opposite_edge_lengths2
-    from intrinsym.distances.geodesic3d import _mean_edge, insert_points
+    from intrinsym.distances.geodesic3d import insert_points
     from intrinsym.distances.intrinsic import intrinsic_delaunay
 
     mesh = load_mesh(path)
@@ -92,8 +92,7 @@ def _ablation(path, n):
         D = fmm_distance_rows(*corner_incidence(faces, l2, len(V)), free, reach, pv, pv)
         variants = [("one-sided", D.copy()), ("averaged", 0.5 * (D + D.T))]
         if faces is Fd:  # the default's symmetrising: the larger direction where they differ by more than an edge
-            variants.append(("averaged, the larger at cut loci", _symmetric(D, "mean", _mean_edge(mesh.vertices,
-                                                                                                   mesh.faces))))
+            variants.append(("averaged, the larger at cut loci", _symmetric(D, "mean", mesh.mean_edge_length)))
         for sym, M in variants:
             np.fill_diagonal(M, 0)
             err = np.abs(M - exact) / exact.max()

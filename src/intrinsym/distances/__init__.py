@@ -181,9 +181,11 @@ def _symmetric(rows: np.ndarray, how: str, cut_gap: float | None = None) -> np.n
     if how == "mean":
         D = 0.5 * (D + D.T)
         if cut_gap is not None:
-            with np.errstate(invalid="ignore"):
-                apart = np.abs(rows - rows.T) > cut_gap
-            D[apart] = np.maximum(rows, rows.T)[apart]
+            with np.errstate(invalid="ignore"):  # inf - inf between parts
+                gap = rows - rows.T  # one n x n temporary (n = 10,000: 0.8 GB), made absolute in place
+                apart = np.abs(gap, out=gap) > cut_gap
+            del gap
+            D[apart] = np.maximum(rows[apart], rows.T[apart])
         # a one-sided inf (a source the front never left) must not poison the mean
         bad = ~np.isfinite(D)
         if bad.any():

@@ -49,6 +49,13 @@ class Surface:
     vertices: np.ndarray
     faces: np.ndarray
 
+    @property
+    def mean_edge_length(self) -> float:
+        """As :attr:`intrinsym.shapes.Mesh.mean_edge_length`."""
+        from ..shapes.mesh import _mean_edge_length, _unique_edges
+
+        return _mean_edge_length(np.asarray(self.vertices, np.float64), _unique_edges(np.asarray(self.faces)))
+
 
 def _topology(V: np.ndarray, F: np.ndarray):
     """(connected parts, Euler characteristic, largest number of faces on one edge) of the used vertices."""

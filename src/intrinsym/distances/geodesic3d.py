@@ -111,13 +111,6 @@ def insert_points(vertices: np.ndarray, faces: np.ndarray, face: np.ndarray, bar
     return new_V, np.vstack(pieces).astype(np.int64), point_vertex
 
 
-def _mean_edge(vertices, faces) -> float:
-    """Mean length of a mesh's edges (each counted once)."""
-    V, F = np.asarray(vertices, np.float64), np.asarray(faces, np.int64)
-    e = np.unique(np.sort(np.concatenate([F[:, [0, 1]], F[:, [1, 2]], F[:, [2, 0]]]), axis=1), axis=0)
-    return float(np.linalg.norm(V[e[:, 0]] - V[e[:, 1]], axis=1).mean())
-
-
 # ---------------------------------------------------------------- backends
 # Worker processes keep one backend each (a C++ solver cannot be pickled).
 _WORKER: dict = {}
@@ -180,7 +173,7 @@ class GeodesicSolver:
         self.heat_t_coef = float(heat_t_coef)
         #: rows of both directions that differ by more than this are a cut locus (fmm only; see
         #: ``intrinsic_distances``' symmetrising): the marched mesh's mean edge length
-        self.cut_gap = _mean_edge(mesh.vertices, mesh.faces) if method == "fmm" else None
+        self.cut_gap = float(mesh.mean_edge_length) if method == "fmm" else None
         V, F, self.sample_vertex = insert_points(mesh.vertices, mesh.faces, samples.face, samples.barycentric)
         self.vertices, self.faces = V, F
         logger.debug("refined mesh: %d vertices, %d faces", len(V), len(F))

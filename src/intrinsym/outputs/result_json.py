@@ -21,7 +21,6 @@ from ..shapes import Mesh
 FORMAT = "intrinsym/result@1"
 NPZ_LEVEL = 1  # deflate level of the .npz files: level 1 writes them 3x faster than numpy's default 6, 12% larger
 
-
 logger = logging.getLogger("intrinsym")
 
 

@@ -47,6 +47,11 @@ def _unique_edges(faces: np.ndarray) -> np.ndarray:
     return np.unique(sides, axis=0)
 
 
+def _mean_edge_length(vertices: np.ndarray, edges: np.ndarray) -> float:
+    """Mean length of ``edges`` ((E, 2) vertex pairs)."""
+    return float(np.linalg.norm(vertices[edges[:, 0]] - vertices[edges[:, 1]], axis=1).mean())
+
+
 def _readonly(a: np.ndarray) -> np.ndarray:
     a.setflags(write=False)
     return a
@@ -236,8 +241,7 @@ class Mesh:
     @cached_property
     def mean_edge_length(self) -> float:
         """Mean length of the distinct face sides (:attr:`edges`)."""
-        e = self.edges
-        return float(np.linalg.norm(self.vertices[e[:, 0]] - self.vertices[e[:, 1]], axis=1).mean())
+        return _mean_edge_length(self.vertices, self.edges)
 
     @cached_property
     def edges(self) -> np.ndarray:
