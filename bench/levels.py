@@ -450,13 +450,13 @@ LOOKED = {
         "3: each dancer's own mirror, arms included: the middle one (115), the left (110), the right (88); "
         "and four pieces of leg and base (72, 52, 45, 42)",
     ]),
-    "levels_michael0.png": ("2026-12-24", "767f50b571", [
+    "levels_michael0.png": ("2026-12-24", "ec6ae0bd94", [
         "0: the torso and legs (2,304 samples) with hands, forearms and feet apart: limb maps, a patchwork",
         "1: head, torso, each arm, each leg and a hip patch, each a colour: limb-to-limb maps",
-        "2: the whole body (2,949), and nested in it an arm and a leg (880); the torso with the head (1,654) "
-        "went, dominated by the body's mirror",
-        "3: the body without one arm and one leg (1,276): one-sided. The whole body but a hand and a foot, and "
-        "the whole body but a hand (two scales before): gone, dominated",
+        "2: the whole body (2,949), and nested in it the torso with the head (1,654) and an arm and leg (880)",
+        "3: the whole body but a hand and a foot (2,422): a body-wide map",
+        "4: the whole body but a hand (2,627)",
+        "5: the body without one arm and one leg (1,276): one-sided",
     ]),
     "levels_cat0.png": ("2026-12-24", "5b9e0fec9e", [
         "0: head, shoulders, a paw and the tail in patches (1,009 samples): limb maps",
@@ -466,22 +466,23 @@ LOOKED = {
         "4: the body without the head and the tail's tip (2,470): the body's mirror",
         "5: the tail (268)",
     ]),
-    "levels_121.png": ("2026-12-24", "a0fdbee419", [
+    "levels_121.png": ("2026-12-24", "79239012a4", [
         "0: single arms and pairs of arms, seven symmetries, the head bare: arm-to-arm maps",
         "1: arm-to-arm maps (the eight arms' rotations and reflections), each arm a colour",
-        "2: eleven symmetries over arms and a patchy head (one of 1,977 samples fewer than before)",
+        "2: a dozen symmetries over arms and a patchy head",
         "3: the whole octopus, arms and head: the global symmetry, and a bit of arm apart",
         "4: the whole octopus and inside it two symmetries over the arms and the head (2,400 and 2,075 "
-        "samples)",
+        "samples; the second was 1,276, the arms' ring)",
     ]),
-    "levels_centaur0.png": ("2026-12-24", "b7778956d6", [
+    "levels_centaur0.png": ("2026-12-24", "1e9a104049", [
         "0: a patchwork of limb maps: arms, head, the horse's legs, each a colour; torso and back in patches",
         "1: pieces again: the human trunk with an arm, the horse's flank, legs and tail",
         "2: the whole centaur (2,886 of 3,000 samples): the global map",
-        "3: the human trunk and arms (534), the front legs (348), the hind quarters (343): part maps",
-        "4: the trunk, the horse's shoulder and the front of its back (1,208): one-sided",
-        "5: the hind quarters with the tail (536) and a small patch. The whole centaur but a hand (2,643) and "
-        "the trunk with the chest and a front leg (1,801) went, dominated by the global map",
+        "3: the whole centaur but a hand (2,643)",
+        "4: the human trunk and arms (534), the front legs (348), the hind quarters (343): part maps",
+        "5: the trunk, the horse's shoulder and the front of its back (1,208): one-sided",
+        "6: the human trunk and head with the horse's chest and a front leg (1,801)",
+        "7: the hind quarters with the tail (536) and a small patch",
     ]),
 }
 

@@ -342,35 +342,3 @@ def test_a_half_is_detected_again_where_no_smaller_symmetry_holds_it():
     assert calls == []
     assert [[s.samples.tolist() for s in sc.symmetries] for sc in with_step] == \
         [[s.samples.tolist() for s in sc.symmetries] for sc in _compact(held, near=None)]
-
-
-def test_the_shapes_mirror_found_again_with_a_worse_map_goes_and_another_isometry_stays():
-    # a circle of 60 samples: every reflection i -> (a - i) mod 60 is an isometry of the whole
-    n = 60
-    i = np.arange(n)
-    ring = np.minimum(np.abs(i[:, None] - i[None, :]), n - np.abs(i[:, None] - i[None, :])).astype(np.float64)
-    from dataclasses import replace
-
-    def reflection(a, coverage=1.0):
-        return replace(_map(i, (a - i) % n, ring), coverage=coverage)
-
-    def run(third):
-        raw = (_scale(40.0, _sym(i, reflection(0))), _scale(20.0, _sym(i, reflection(30))),
-               _scale(10.0, _sym(i, third)))
-        return compact_scales(ring, raw, h=1.0, max_distortion=0.03, max_involution=0.03)
-
-    # a third axis whose map covers 60% of the circle where the first covers all of it: the first found
-    # again with a worse map, listed with it; the second axis, as fully covered, is another symmetry
-    out = run(reflection(15, coverage=0.6))
-    assert [[s.raw for s in sc.symmetries] for sc in out] == [[((0, 0), (2, 0))], [((1, 0),)]]
-    # covering 90% of what the first does, it is a symmetry of its own
-    out = run(reflection(15, coverage=0.9))
-    assert [[s.raw for s in sc.symmetries] for sc in out] == [[((0, 0),)], [((1, 0),)], [((2, 0),)]]
-    # under half of the circle, a part's poorer map is no mirror of the circle found again (it stays, and
-    # the circle's mirror carries it to the arc opposite)
-    arc = np.arange(25)
-    part = replace(_map(arc, 24 - arc, ring), coverage=0.5)
-    raw = (_scale(40.0, _sym(i, reflection(0))), _scale(10.0, _sym(arc, part)))
-    out = compact_scales(ring, raw, h=1.0, max_distortion=0.03, max_involution=0.03)
-    assert [s.raw for s in out[0].symmetries] == [((0, 0),)]
-    assert any(np.array_equal(s.samples, arc) and s.raw == ((1, 0),) for s in out[1].symmetries)

@@ -39,10 +39,7 @@ torso and legs). The self-maps (:mod:`.maps`) say what each symmetry is, so:
    when their domains overlap at IoU >= ``repeat_iou`` (or it lies inside
    the earlier one and covers half of it) and half of its rows are the
    earlier one's within 2 h; it is merged into that one (its raw symmetries
-   listed in ``raw``). A symmetry holding half of the shape or more at the
-   place of an earlier one, whose maps disagree with it and cover its domain
-   less than ``DOMINATED`` as well, is that one found again with a worse map
-   and goes too (listed in its ``raw``). A scale with no symmetry left goes.
+   listed in ``raw``). A scale with no symmetry left goes.
 4. **Levels.** Scales whose widths lie within ``level_ratio`` of each other
    (the paper's scale, a median pair width) hold one level of the hierarchy
    (TOSCA cat scene: each cat's own mirror at three scales of widths 34-43,
@@ -128,9 +125,6 @@ FURTHER = 0.25
 MAX_MAPS = 4
 #: a symmetry inside another that covers this share of it is the other found again
 HALF = 0.5
-#: a symmetry holding half of the shape, at the place of another whose maps cover its domain better,
-#: goes when its best map's coverage is under this share of the other's (step 3)
-DOMINATED = 0.8
 
 
 def extent(m, min_confidence: float = CONFIDENT) -> np.ndarray:
@@ -366,52 +360,20 @@ def _repeat_of(D, entries, new, h, repeat_iou):
     (the middle figure of a Family scene) covers a third of it: no repeat.
     """
     for e in entries:
-        if _same_place(e, new, repeat_iou) and np.mean([explained(D, e.images, m, h)
-                                                          for m in new.maps]) >= REPEAT_AGREE:
+        same_place = _iou(e.domain, new.domain) >= repeat_iou or (
+            _inside(new.domain, e.domain) >= INSIDE and len(new.domain) >= HALF * len(e.domain))
+        if same_place and np.mean([explained(D, e.images, m, h) for m in new.maps]) >= REPEAT_AGREE:
             return e
     return None
-
-
-def _same_place(e, new, repeat_iou):
-    """Whether ``new``'s domain overlaps ``e``'s at ``repeat_iou``, or lies inside it covering half of it."""
-    return _iou(e.domain, new.domain) >= repeat_iou or (
-        _inside(new.domain, e.domain) >= INSIDE and len(new.domain) >= HALF * len(e.domain))
 
 
 def _merge_into(D, entries, new, h, repeat_iou, home=None):
-    """``new`` into the entry of ``entries`` it repeats, else appended to ``home`` (default ``entries``),
-    unless a better map of its place dominates it (:func:`_dominating`)."""
+    """``new`` into the entry of ``entries`` it repeats, else appended to ``home`` (default ``entries``)."""
     rep = _repeat_of(D, entries, new, h, repeat_iou)
-    if rep is not None:
+    if rep is None:
+        (entries if home is None else home).append(new)
+    else:
         _absorb(D, rep, new, h)
-        return
-    better = _dominating(D, entries, new, repeat_iou)
-    if better is not None:
-        better.raw = better.raw + new.raw
-        return
-    (entries if home is None else home).append(new)
-
-
-def _dominating(D, entries, new, repeat_iou):
-    """The entry whose maps dominate ``new``'s (step 3), or None.
-
-    ``new`` holds half of the shape or more, lies where the entry does (as a
-    repeat would), its maps disagree with the entry's, and their best
-    coverage of its domain is under ``DOMINATED`` of the entry's: the
-    shape's mirror found again with a worse map, not another symmetry (TOSCA
-    centaur0, tuning: "the whole centaur but a hand", coverage 0.70 against
-    the mirror's 0.99). Another isometry of the same place, such as a
-    transposition of exact copies beside the scene's mirror, covers its
-    domain as fully as the mirror does.
-    """
-    if len(new.domain) < HALF * len(D):
-        return None
-    cover = max(m.coverage for m in new.maps)
-    for e in entries:
-        if (_same_place(e, new, repeat_iou) and e.maps
-                and cover < DOMINATED * max(m.coverage for m in e.maps)):
-            return e
-    return None
 
 
 def _absorb(D, rep, new, h):
