@@ -57,15 +57,14 @@ from numbers import Integral
 
 import numpy as np
 import scipy.sparse as sp
-import trimesh
 from scipy.sparse.csgraph import connected_components, dijkstra
 from scipy.sparse.linalg import eigsh
+
+from intrinsym.segmentation.normcut import CONCAVE_EXPONENT, FaceGraph, agglomerate, face_graph
 
 __all__ = ["normalized_cut", "normalized_cut_spectral", "kmeans_segmentation", "dual_graph",
            "DualGraph", "CONCAVE_EXPONENT", "CONVEX_ETA", "GEODESIC_DELTA"]
 
-#: α of Golovinskiy & Funkhouser's concave weight min((θ/π)^α, 1)
-CONCAVE_EXPONENT = 10.0
 #: Katz & Tal's η on convex edges (η = 1 on concave ones)
 CONVEX_ETA = 0.2
 #: Katz & Tal's δ: the share of the geodesic term in the dual-graph arc length
@@ -89,40 +88,21 @@ DENSE_FACES = 1000
 
 
 @dataclass(frozen=True)
-class DualGraph:
-    """The dual graph of a triangle mesh, one row of the per-edge arrays per pair of adjacent faces.
+class DualGraph(FaceGraph):
+    """The dual graph of a triangle mesh, one row of the per-edge arrays per pair of adjacent faces:
+    :class:`intrinsym.segmentation.normcut.FaceGraph` (``n_faces``, ``pairs``, ``edge_length``,
+    ``normal_angle``, ``convex``, ``area``, and the NormCuts ``cut_cost``) plus
 
-    Attributes
-    ----------
-    n_faces : number of faces (nodes).
-    pairs : (E, 2) int64, the two faces of each dual edge (trimesh's ``face_adjacency``).
-    edge_length : (E,) length of the mesh edge the two faces share.
-    normal_angle : (E,) angle α in [0, π] between the two face normals (0 where either face is
-        degenerate and has no normal).
-    convex : (E,) bool, True where the edge is convex or flat (trimesh's ``face_adjacency_convex``;
-        needs consistently oriented faces).
     centroid_distance : (E,) distance between the two face centroids over the two triangles,
         unfolded into a plane about their shared edge.
-    area : (F,) face areas, floored at 1e-12 of the mean so that no segment has zero area.
     """
 
-    n_faces: int
-    pairs: np.ndarray
-    edge_length: np.ndarray
-    normal_angle: np.ndarray
-    convex: np.ndarray
-    centroid_distance: np.ndarray
-    area: np.ndarray
+    centroid_distance: np.ndarray = None
 
     @property
     def exterior_angle(self) -> np.ndarray:
         """(E,) exterior dihedral angle θ: π on a flat edge, below π concave, above π convex."""
         return np.where(self.convex, np.pi + self.normal_angle, np.pi - self.normal_angle)
-
-    @property
-    def cut_cost(self) -> np.ndarray:
-        """(E,) Golovinskiy & Funkhouser's cost of cutting each edge: length x min((θ/π)^10, 1)."""
-        return self.edge_length * np.minimum((self.exterior_angle / np.pi) ** CONCAVE_EXPONENT, 1.0)
 
     @property
     def arc_length(self) -> np.ndarray:
@@ -333,22 +313,11 @@ def _trivial(n_faces: int, count: int) -> np.ndarray:
 # --- the dual graph -------------------------------------------------------------------------------
 
 def _dual_graph(V: np.ndarray, F: np.ndarray) -> DualGraph:
-    mesh = trimesh.Trimesh(V, F, process=False)
-    pairs = np.asarray(mesh.face_adjacency, dtype=np.int64).reshape(-1, 2)
-    edges = np.asarray(mesh.face_adjacency_edges, dtype=np.int64).reshape(-1, 2)
-    normals = np.asarray(mesh.face_normals)
-    n0, n1 = normals[pairs[:, 0]], normals[pairs[:, 1]]
-    has_normal = (np.linalg.norm(n0, axis=1) > 0.5) & (np.linalg.norm(n1, axis=1) > 0.5)
-    angle = np.where(has_normal, np.arccos(np.clip(np.einsum("ij,ij->i", n0, n1), -1.0, 1.0)), 0.0)
-    convex = np.asarray(mesh.face_adjacency_convex, dtype=bool).reshape(-1)
-    a, b = V[edges[:, 0]], V[edges[:, 1]]
-    length = np.linalg.norm(b - a, axis=1)
+    g = face_graph(V, F)
+    a, b = V[g.edges[:, 0]], V[g.edges[:, 1]]
     centroids = V[F].mean(axis=1)
-    area = np.asarray(mesh.area_faces, dtype=np.float64)
-    floor = 1e-12 * (area.mean() if len(area) and area.mean() > 0 else 1.0)
-    return DualGraph(len(F), pairs, length, angle, convex,
-                     _unfolded_distance(a, b, centroids[pairs[:, 0]], centroids[pairs[:, 1]], length),
-                     np.maximum(area, floor))
+    return DualGraph(g.n_faces, g.pairs, g.edges, g.edge_length, g.normal_angle, g.convex, g.area,
+                     _unfolded_distance(a, b, centroids[g.pairs[:, 0]], centroids[g.pairs[:, 1]], g.edge_length))
 
 
 def _unfolded_distance(a, b, c0, c1, length):
@@ -367,60 +336,7 @@ def _unfolded_distance(a, b, c0, c1, length):
 def _agglomerate(graph: DualGraph, count: int) -> np.ndarray:
     """(F,) labels after merging adjacent segments by area-normalised cut cost down to ``count``
     segments (fewer merges when the dual graph has more than ``count`` components)."""
-    n = graph.n_faces
-    cost = graph.cut_cost
-    area = graph.area.tolist()
-    cut = np.bincount(graph.pairs.ravel(), weights=np.repeat(cost, 2), minlength=n).tolist()
-    nbr: list = [{} for _ in range(n)]
-    for (i, j), w in zip(graph.pairs.tolist(), cost.tolist()):
-        nbr[i][j] = nbr[i].get(j, 0.0) + w
-        nbr[j][i] = nbr[i][j]
-    members: list = [[f] for f in range(n)]
-    alive = [True] * n
-    # savings are compared after rounding to 1e-12 of a single face's typical cut/area, so that
-    # a rigid motion's last-bit differences cannot reorder merges that tie in exact arithmetic
-    ratio = np.asarray(cut) / graph.area
-    inv = 1.0 / (float(ratio.mean()) if n and ratio.mean() > 0 else 1.0)
-
-    def key(s: int, t: int, w: float) -> float:
-        merged = (cut[s] + cut[t] - 2.0 * w) / (area[s] + area[t])
-        return -round((cut[s] / area[s] + cut[t] / area[t] - merged) * inv, 12)
-
-    heap = [(key(s, t, w), s, t) for s in range(n) for t, w in nbr[s].items() if s < t]
-    heapq.heapify(heap)
-    segments = n
-    while segments > count and heap:
-        _, s, t = heapq.heappop(heap)
-        if not (alive[s] and alive[t]):
-            continue
-        u = len(area)
-        big, small = (s, t) if len(nbr[s]) >= len(nbr[t]) else (t, s)
-        into, other = nbr[big], nbr[small]
-        shared = into.pop(small)
-        del other[big]
-        for x, w in other.items():
-            into[x] = into.get(x, 0.0) + w
-        area.append(area[s] + area[t])
-        cut.append(cut[s] + cut[t] - 2.0 * shared)
-        grown, rest = (members[s], members[t]) if len(members[s]) >= len(members[t]) \
-            else (members[t], members[s])
-        grown.extend(rest)
-        members.append(grown)
-        nbr.append(into)
-        alive.append(True)
-        alive[s] = alive[t] = False
-        nbr[s] = nbr[t] = members[s] = members[t] = None
-        for x, w in into.items():
-            dx = nbr[x]
-            dx.pop(s, None)
-            dx.pop(t, None)
-            dx[u] = w
-            heapq.heappush(heap, (key(u, x, w), min(u, x), max(u, x)))
-        segments -= 1
-    labels = np.empty(n, np.int64)
-    for label, seg in enumerate(s for s in range(len(alive)) if alive[s]):
-        labels[members[seg]] = label
-    return labels
+    return agglomerate(graph.n_faces, graph.pairs, graph.cut_cost, graph.area, count)
 
 
 # --- spectral: k-means in the embedding -----------------------------------------------------------

@@ -54,7 +54,8 @@ class Segmentation:
                 "levels": [int(row.max(initial=-1)) + 1 for row in self.levels], **self.hierarchy.as_dict()}
 
 
-def segment(shape, result, count: int | None = None, *, labels=None, still: float = STILL) -> Segmentation:
+def segment(shape, result, count: int | None = None, *, labels=None, still: float = STILL,
+            merge: bool = True) -> Segmentation:
     """Cut ``count`` segments covering ``shape`` from the hierarchy of ``result``'s symmetries.
 
     Parameters
@@ -64,6 +65,9 @@ def segment(shape, result, count: int | None = None, *, labels=None, still: floa
     count : segments wanted (an integer >= 1); None: the finest cut the hierarchy gives (its last level).
     labels : its :class:`~intrinsym.outputs.labels.ShapeLabels` when already computed.
     still : see :data:`STILL` (0: domains only).
+    merge : on a mesh, a ``count`` below the finest cut's is reached by merging the finest cut's segments
+        by Golovinskiy & Funkhouser's normalised cut (:func:`~intrinsym.segmentation.normcut.merge_segments`);
+        False: by carving the hierarchy's nodes top-down up to ``count`` (:func:`~.hierarchy.cut`).
     """
     from ..outputs.labels import elements, shape_labels
 
@@ -84,10 +88,34 @@ def segment(shape, result, count: int | None = None, *, labels=None, still: floa
         return el.on_output(cut(tree, k, adjacency, weights, segments=segs, images=images, max_level=level), -1)
 
     levels = np.array([cut_of(None, lv) for lv in range(1, max(int(tree.level.max()), 1) + 1)], np.int64)
-    out = levels[-1] if count is None else cut_of(int(count))
+    out = levels[-1] if count is None else None
+    if out is None and el.faces is not None and merge:
+        # a mesh: below the finest cut (every node and minima-rule segment that can be carved), its
+        # segments merged by normalised cut (docs/decisions.md, "Segmentation: the count by merging")
+        finest = cut_of(el.count)
+        if int(count) < int(finest.max(initial=-1)) + 1:
+            out = _merged(shape, el, finest, int(count))
+    if out is None:
+        out = cut_of(int(count))
     n = int(out.max(initial=-1)) + 1
     faces = el.face_labels(out)
     return Segmentation(tree, out, None if count is None else int(count), n, lab.element, levels, faces)
+
+
+def _merged(shape, el, finest: np.ndarray, count: int) -> np.ndarray:
+    """(E,) the vertex labels ``finest`` merged down to ``count`` segments over the mesh's dual graph."""
+    from .normcut import face_graph, merge_segments
+
+    faces = el.face_labels(finest)
+    group = merge_segments(faces, face_graph(shape.vertices, shape.faces), count)
+    label_of = np.full(int(finest.max(initial=-1)) + 1, -1, np.int64)
+    label_of[:len(group)] = group
+    # a segment no face has most of its corners in (a few vertices along a border) joins the merged
+    # segment of a face around one of its vertices
+    corners = np.asarray(el.faces).ravel()
+    for s in np.flatnonzero(label_of < 0):
+        label_of[s] = group[np.repeat(faces, 3)[np.isin(corners, np.flatnonzero(finest == s))][0]]
+    return label_of[finest]
 
 
 def _image(result, near, elements, scale, symmetry):
