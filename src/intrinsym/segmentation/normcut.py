@@ -82,7 +82,7 @@ def agglomerate(n: int, pairs: np.ndarray, cost: np.ndarray, area: np.ndarray, c
 
     ``pairs`` (E, 2) join nodes 0..n-1 (a pair may repeat: its costs add up), ``cost`` (E,) the cost of
     cutting each, ``area`` (n,) > 0. Fewer merges when the graph has more than ``count`` components.
-    Labels are numbered in order of each segment's first node.
+    Labels are numbered in the order the final segments were formed (unmerged nodes first).
     """
     area = np.asarray(area, np.float64).tolist()
     cost = np.asarray(cost, np.float64)
