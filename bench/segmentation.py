@@ -32,6 +32,9 @@ CLASSES = ["human", "cup", "glasses", "airplane", "ant", "chair", "octopus", "ta
 METRICS = ["rand_index", "gce", "lce", "cut_discrepancy"]
 #: the mesh whose hierarchy is drawn (a tuning one: it was looked at), and the count of its cut
 FIGURE, FIGURE_COUNT = "1", 8
+#: the ablation: our pipeline's minima-rule segments merged by NormCuts' objective, no symmetry at all
+#: (what the merging below the finest cut does where the hierarchy removed no minima-rule boundary)
+ABLATION = "minima + normalized cut"
 
 
 def psb_class(mid: str) -> str:
@@ -47,6 +50,8 @@ def _methods():
 
 def run(ctx) -> dict:
     from intrinsym.outputs import shape_labels
+    from intrinsym.outputs.labels import face_labels
+    from intrinsym.segmentation.normcut import face_graph, merge_segments
     from intrinsym.segmentation.segment import segment
 
     from .boundaries import psb_detections
@@ -59,9 +64,13 @@ def run(ctx) -> dict:
         V, F = np.asarray(mesh.vertices), np.asarray(mesh.faces)
         humans = [read_seg(s) for s in segs]
         lab = shape_labels(mesh, res)
-        scores = {name: [] for name in ["ours", *_methods()]}
+        scores = {name: [] for name in ["ours", *_methods(), ABLATION]}
         times = {name: 0.0 for name in scores}
         reached = []
+        minima = np.asarray(lab.segments)
+        minima = face_labels(F, np.where(minima >= 0, minima, minima.max(initial=-1) + 1))
+        minima = np.unique(minima, return_inverse=True)[1].ravel()
+        graph = face_graph(V, F)
         for h in humans:
             k = len(np.unique(h))
             t = time.perf_counter()
@@ -69,6 +78,9 @@ def run(ctx) -> dict:
             times["ours"] += time.perf_counter() - t
             reached.append(sg.n_segments)
             scores["ours"].append(score(V, F, sg.face_labels, [h]))
+            # (at counts above the minima-rule segments', all of them: short of the count, as ours can be)
+            merged = merge_segments(minima, graph, k)[minima] if k <= minima.max() else minima
+            scores[ABLATION].append(score(V, F, merged, [h]))
             for name, method in _methods().items():
                 t = time.perf_counter()
                 out = method(V, F, k, rng=SEED)
@@ -88,7 +100,8 @@ def run(ctx) -> dict:
                       "count": FIGURE_COUNT, "nodes": len(seg.hierarchy.nodes)}
             (ctx.figures / figure["figure"]).rename(ctx.figures / "segmentation_hierarchy.png")
             figure["figure"] = "segmentation_hierarchy.png"
-    return {"rows": rows, "tuning": TUNING, "seed": SEED, "methods": ["ours", *_methods()], "figure": figure}
+    return {"rows": rows, "tuning": TUNING, "seed": SEED, "methods": ["ours", *_methods(), ABLATION],
+            "figure": figure}
 
 
 def _mean(rows, method, metric):
@@ -117,6 +130,14 @@ def render(res: dict, ctx, figures) -> str:
         out.append(f"- **{title}** ({len(part)} meshes), mean Rand index error / GCE / LCE / CD: " + "; ".join(
             f"{m} {f2(_mean(part, m, 'rand_index'), 3)} / {f2(_mean(part, m, 'gce'), 3)} / "
             f"{f2(_mean(part, m, 'lce'), 3)} / {f2(_mean(part, m, 'cut_discrepancy'), 3)}" for m in methods))
+    if ABLATION in methods and held:
+        lower = sum(r["scores"]["ours"]["rand_index"] < r["scores"][ABLATION]["rand_index"] - 1e-9 for r in held)
+        same = sum(abs(r["scores"]["ours"]["rand_index"] - r["scores"][ABLATION]["rand_index"]) <= 1e-9
+                   for r in held)
+        out.append(f"- *{ABLATION}* is an ablation, not a baseline: the pipeline's own minima-rule segments "
+                   f"(Sec. 7's over-segmentation) merged by NormCuts' objective, no symmetry. Against it, held "
+                   f"out, ours is lower on {lower}, the same on {same} and higher on {len(held) - lower - same} "
+                   f"of {len(held)} meshes: the symmetries' share of the result.")
     out.append("")
     classes = sorted({r["class"] for r in rows}, key=lambda c: CLASSES.index(c))
     body = []
@@ -124,10 +145,11 @@ def render(res: dict, ctx, figures) -> str:
         part = [r for r in rows if r["class"] == c]
         body.append([c, len(part)] + [f2(_mean(part, m, "rand_index"), 3) for m in methods]
                     + [("yes" if _mean(part, "ours", "rand_index") < min(_mean(part, m, "rand_index")
-                                                                           for m in methods[1:]) else "no")])
+                                                                           for m in methods[1:] if m != ABLATION)
+                        else "no")])
     out.append("Per class, Rand index error (mean over the class's meshes):")
     out.append("")
-    out.append(table(["class", "meshes"] + methods + ["ours lowest"], body))
+    out.append(table(["class", "meshes"] + methods + ["ours lowest (baselines)"], body))
     out.append("")
     body = [[r["mesh"] + (" (tuning)" if r["tuning"] else ""), r["class"], r["faces"], r["annotators"],
              f"{min(r['counts'])}-{max(r['counts'])}", sum(a == b for a, b in zip(r["reached"], r["counts"])),
