@@ -5,7 +5,8 @@ Each SHREC'07 mesh with human segmentations in the shared data
 3,000 samples or one per vertex, seed 1) and cut from its hierarchy
 (:func:`intrinsym.segmentation.segment.segment`) at each human
 segmentation's own count; the baselines (:mod:`bench.segbaselines`) are cut
-at the same counts. Every segmentation is scored against the human one of its
+at the same counts, and so is an ablation (:data:`ABLATION`: the same minima-rule segments merged
+the same way, with no symmetry). Every segmentation is scored against the human one of its
 count with the benchmark's metrics (:mod:`bench.segscore`; Chen, Golovinskiy,
 Funkhouser 2009): Rand index error, global and local consistency errors,
 cut discrepancy; a mesh's figure is the mean over its annotators, a class's
