@@ -3,7 +3,10 @@
 :func:`segment` puts :mod:`.hierarchy`'s cores on a shape: the elements are
 the mesh's vertices (faces take the label most of their corners have) or the
 region's pixels, the labels are each scale's symmetries on them, enhanced
-where the result was (:mod:`intrinsym.outputs.labels`).
+where the result was (:mod:`intrinsym.outputs.labels`). On a mesh, a count below
+the finest cut's is reached by merging the finest cut's segments by normalised
+cut (:mod:`.normcut`); held out, that merge of the minima-rule segments with no
+symmetry scores as well (BENCHMARKS.md, the segmentation section's ablation).
 """
 
 from __future__ import annotations
