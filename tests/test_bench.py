@@ -48,6 +48,11 @@ def test_quick_scores_are_scores(quick):
     assert [r["n"] for r in scaling] == [200, 400] and all("error" not in r for r in scaling)
     comp = json.loads((out / "results" / "composites.json").read_text())["rows"]
     assert {r["kind"] for r in comp} == {"2D", "3D"}
+    seg = json.loads((out / "results" / "segmentation.json").read_text())
+    assert seg["methods"][0] == "ours" and seg["methods"][-1] == "minima + normalized cut"
+    for r in seg["rows"]:
+        assert set(r["scores"]) == set(seg["methods"])
+        assert all(0 <= v["rand_index"] <= 1 for v in r["scores"].values())
 
 
 def test_absent_data_is_skipped_and_other_sections_kept(quick, tmp_path):
