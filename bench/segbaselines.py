@@ -52,7 +52,7 @@ smallest components are merged into each other).
 from __future__ import annotations
 
 import heapq
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from numbers import Integral
 
 import numpy as np
@@ -90,19 +90,14 @@ DENSE_FACES = 1000
 @dataclass(frozen=True)
 class DualGraph(FaceGraph):
     """The dual graph of a triangle mesh, one row of the per-edge arrays per pair of adjacent faces:
-    :class:`intrinsym.segmentation.normcut.FaceGraph` (``n_faces``, ``pairs``, ``edge_length``,
-    ``normal_angle``, ``convex``, ``area``, and the NormCuts ``cut_cost``) plus
+    :class:`intrinsym.segmentation.normcut.FaceGraph` (``n_faces``, ``pairs``, ``edges``, ``edge_length``,
+    ``normal_angle``, ``convex``, ``area``, their ``exterior_angle`` and the NormCuts ``cut_cost``) plus
 
     centroid_distance : (E,) distance between the two face centroids over the two triangles,
         unfolded into a plane about their shared edge.
     """
 
-    centroid_distance: np.ndarray = None
-
-    @property
-    def exterior_angle(self) -> np.ndarray:
-        """(E,) exterior dihedral angle θ: π on a flat edge, below π concave, above π convex."""
-        return np.where(self.convex, np.pi + self.normal_angle, np.pi - self.normal_angle)
+    centroid_distance: np.ndarray = field(kw_only=True)
 
     @property
     def arc_length(self) -> np.ndarray:
@@ -317,7 +312,8 @@ def _dual_graph(V: np.ndarray, F: np.ndarray) -> DualGraph:
     a, b = V[g.edges[:, 0]], V[g.edges[:, 1]]
     centroids = V[F].mean(axis=1)
     return DualGraph(g.n_faces, g.pairs, g.edges, g.edge_length, g.normal_angle, g.convex, g.area,
-                     _unfolded_distance(a, b, centroids[g.pairs[:, 0]], centroids[g.pairs[:, 1]], g.edge_length))
+                     centroid_distance=_unfolded_distance(a, b, centroids[g.pairs[:, 0]], centroids[g.pairs[:, 1]],
+                                                          g.edge_length))
 
 
 def _unfolded_distance(a, b, c0, c1, length):

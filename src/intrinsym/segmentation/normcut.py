@@ -19,7 +19,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
-__all__ = ["CONCAVE_EXPONENT", "FaceGraph", "agglomerate", "crease_cost", "face_graph", "merge_segments"]
+__all__ = ["CONCAVE_EXPONENT", "FaceGraph", "agglomerate", "crease_cost", "exterior_angle", "face_graph",
+           "merge_segments"]
 
 #: alpha of Golovinskiy & Funkhouser's concave weight min((theta/pi)^alpha, 1) (the value of libigl's
 #: tutorial code and of a public reimplementation; bench/segbaselines.py says where it was read)
@@ -31,8 +32,7 @@ class FaceGraph:
     """A triangle mesh's dual graph: one row of the per-edge arrays per pair of adjacent faces.
 
     ``pairs`` (E, 2) the two faces (trimesh's ``face_adjacency``), ``edges`` (E, 2) the vertices of the
-    mesh edge they share, ``edge_length`` (E,) of the mesh edge
-    they share, ``normal_angle`` (E,) the angle in [0, pi] between their normals (0 where either face is
+    mesh edge they share, ``edge_length`` (E,) its length, ``normal_angle`` (E,) the angle in [0, pi] between their normals (0 where either face is
     degenerate), ``convex`` (E,) True on a convex or flat edge, ``area`` (F,) the face areas, floored at
     1e-12 of the mean so that no segment has zero area.
     """
@@ -46,16 +46,26 @@ class FaceGraph:
     area: np.ndarray
 
     @property
+    def exterior_angle(self) -> np.ndarray:
+        """(E,) :func:`exterior_angle` of each dual edge."""
+        return exterior_angle(self.normal_angle, self.convex)
+
+    @property
     def cut_cost(self) -> np.ndarray:
         """(E,) :func:`crease_cost` of each dual edge."""
         return crease_cost(self.edge_length, self.normal_angle, self.convex)
 
 
+def exterior_angle(normal_angle, convex) -> np.ndarray:
+    """The exterior dihedral angle theta: pi on a flat edge, pi - the normals' angle on a concave one, pi +
+    it on a convex one."""
+    return np.where(convex, np.pi + normal_angle, np.pi - normal_angle)
+
+
 def crease_cost(edge_length, normal_angle, convex) -> np.ndarray:
     """Golovinskiy & Funkhouser's cost of cutting along edges: length x min((theta/pi)^10, 1), theta the
-    exterior dihedral angle (pi - the normals' angle on a concave edge, pi + it on a convex one)."""
-    theta = np.where(convex, np.pi + normal_angle, np.pi - normal_angle)
-    return edge_length * np.minimum((theta / np.pi) ** CONCAVE_EXPONENT, 1.0)
+    :func:`exterior_angle`."""
+    return edge_length * np.minimum((exterior_angle(normal_angle, convex) / np.pi) ** CONCAVE_EXPONENT, 1.0)
 
 
 def face_graph(vertices: np.ndarray, faces: np.ndarray) -> FaceGraph:

@@ -110,14 +110,14 @@ def _merged(shape, el, finest: np.ndarray, count: int) -> np.ndarray:
     from .normcut import face_graph, merge_segments
 
     faces = el.face_labels(finest)
-    group = merge_segments(faces, face_graph(shape.vertices, shape.faces), count)
+    group = merge_segments(faces, face_graph(shape.vertices, el.faces), count)
     label_of = np.full(int(finest.max(initial=-1)) + 1, -1, np.int64)
     label_of[:len(group)] = group
     # a segment no face has most of its corners in (a few vertices along a border) joins the merged
     # segment of a face around one of its vertices
-    corners = np.asarray(el.faces).ravel()
+    corners, corner_label = np.asarray(el.faces).ravel(), np.repeat(faces, 3)
     for s in np.flatnonzero(label_of < 0):
-        label_of[s] = group[np.repeat(faces, 3)[np.isin(corners, np.flatnonzero(finest == s))][0]]
+        label_of[s] = group[corner_label[np.isin(corners, np.flatnonzero(finest == s))][0]]
     return label_of[finest]
 
 
