@@ -121,8 +121,27 @@ def diagnosis(res, truth_pairs, copy_of, lab):
         best = max((iou(s.samples, dom) for s in res.raw_scales[k].symmetries if not s.void), default=0.0) \
             if k >= 0 else 0.0
         out.append({"pairs": int(len(tp)), "in_phi": hit / max(len(tp), 1), "scale": k,
-                    "landed": float(np.mean(np.array(where) == k)) if where else 0.0, "cluster_iou": best})
+                    "landed": float(np.mean(np.array(where) == k)) if where else 0.0, "cluster_iou": best,
+                    "own_map": own_map(res.scales, tp, X, h)})
     return out
+
+
+def own_map(scales, truth_pairs, X, h) -> float:
+    """The best share, over the reported maps, of a copy's ground-truth mirror pairs (a, b) that a map makes:
+    a sent within 2 h (Euclidean) of b, and b of a, each direction counted. A symmetry is a map: a domain
+    on the copy whose map sends it elsewhere (an arm onto the leg) does not count here."""
+    if len(truth_pairs) == 0:
+        return 0.0
+    a, b = truth_pairs[:, 0], truth_pairs[:, 1]
+    best = 0.0
+    for sc in scales:
+        for s in sc.symmetries:
+            for f in s.maps:
+                img = f.image(len(X))
+                made = [(img[u] >= 0) & (np.linalg.norm(X[np.maximum(img[u], 0)] - X[v], axis=1) <= 2 * h)
+                        for u, v in ((a, b), (b, a))]
+                best = max(best, float(np.mean(np.concatenate(made))))
+    return best
 
 
 def _mirror_pairs_2d(res, image, lab, n_copies):
@@ -425,6 +444,12 @@ def run(ctx) -> dict:
             "fragile": FRAGILE, "factors": FACTORS}
 
 
+def _own_maps(rows):
+    """Objects whose own mirror a reported map makes (half its truth pairs or more), of those with truth."""
+    vals = [d["own_map"] for r in rows for d in r.get("diagnosis", []) if "own_map" in d]
+    return f"{sum(v >= GOAL for v in vals)}/{len(vals)}" if vals else "-"
+
+
 def _share(rows, key):
     vals = [o for r in rows for o in r[key]]
     return f"{sum(v >= GOAL for v in vals)}/{len(vals)}" if vals else "-"
@@ -549,10 +574,13 @@ def render(res: dict, ctx, figures) -> str:
             continue
         summary.append([kind, len(rs), f"{sum(r['group'] >= GOAL for r in rs)}/{len(rs)}",
                         f"{sum(r['raw_group'] >= GOAL for r in rs)}/{len(rs)}", _share(rs, "objects"),
-                        _share(rs, "raw_objects"), span([r["scales"] for r in rs], 0),
+                        _share(rs, "raw_objects"), _own_maps(rs), span([r["scales"] for r in rs], 0),
                         span([r["raw_scales"] for r in rs], 0)])
     out += [table(["scenes", "runs", "group found", "group found (raw)", "objects found", "objects found (raw)",
-                   "scales", "raw scales"], summary, "lrrrrrrr"), "",
+                   "own map made", "scales", "raw scales"], summary, "lrrrrrrrr"), "",
+            "- *Own map made*: objects of which a reported map sends at least half of the ground-truth mirror "
+            "pairs (below) within 2 h of their mates: the object's symmetry found as a map, not only as a "
+            "domain.", "",
             "<details><summary>every run</summary>", "",
             table(["scene", "seed", "group", "objects", "raw group", "raw objects", "scales (raw)",
                    "symmetries (raw)", "compaction s"],
@@ -570,13 +598,17 @@ def render(res: dict, ctx, figures) -> str:
                 "(*cluster IoU*, does the SCM separate it), then the compact result's IoU with the copy.", "",
                 "<details><summary>per copy</summary>", "",
                 table(["scene", "seed", "copy", "truth pairs", "in Phi", "raw scale", "landed", "cluster IoU",
-                       "raw IoU", "compact IoU"],
+                       "raw IoU", "compact IoU", "own map"],
                       [[r["scene"], r["seed"], c + 1, d["pairs"], f2(d["in_phi"]), d["scale"], f2(d["landed"]),
-                        f2(d["cluster_iou"]), f2(r["raw_objects"][c]), f2(r["objects"][c])] for r, c, d in diag],
-                      "lrrrrrrrrr"), "", "</details>", "",
+                        f2(d["cluster_iou"]), f2(r["raw_objects"][c]), f2(r["objects"][c]),
+                        f2(d["own_map"]) if "own_map" in d else "-"] for r, c, d in diag],
+                      "lrrrrrrrrrr"), "", "</details>", "",
                 f"- Mean over copies: in Phi {np.mean([d['in_phi'] for _, _, d in diag]):.2f}, landed in one "
                 f"scale {np.mean([d['landed'] for _, _, d in diag]):.2f}, cluster IoU "
-                f"{np.mean([d['cluster_iou'] for _, _, d in diag]):.2f}.", ""]
+                f"{np.mean([d['cluster_iou'] for _, _, d in diag]):.2f}"
+                + (f", own map (the best reported map's share of the pairs, *own map*) "
+                   f"{np.mean([d['own_map'] for _, _, d in diag]):.2f}." if all("own_map" in d for _, _, d in diag)
+                   else "."), ""]
     if single:
         out += ["Single meshes (seed 1, 3,000 samples):", "",
                 table(["mesh", "scales", "raw scales", "symmetries", "raw symmetries", "repeats", "compaction s"],

@@ -4,6 +4,7 @@ import json
 import sys
 from pathlib import Path
 
+import numpy as np
 import pytest
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -48,11 +49,38 @@ def test_quick_scores_are_scores(quick):
     assert [r["n"] for r in scaling] == [200, 400] and all("error" not in r for r in scaling)
     comp = json.loads((out / "results" / "composites.json").read_text())["rows"]
     assert {r["kind"] for r in comp} == {"2D", "3D"}
+    levels = json.loads((out / "results" / "levels.json").read_text())["rows"]
+    assert all(0 <= d["own_map"] <= 1 for r in levels for d in r["diagnosis"])
     seg = json.loads((out / "results" / "segmentation.json").read_text())
     assert seg["methods"][0] == "ours" and seg["methods"][-1] == "minima + normalized cut"
     for r in seg["rows"]:
         assert set(r["scores"]) == set(seg["methods"])
         assert all(0 <= v["rand_index"] <= 1 for v in r["scores"].values())
+
+
+def test_the_levels_own_map_counts_what_a_map_makes():
+    from bench.levels import own_map
+    from intrinsym.results import Scale, Symmetry
+    from intrinsym.symmetries.maps import SelfMap
+
+    X = np.c_[np.arange(10.0), np.zeros(10)]  # a row of samples, mirrored about x = 4.5
+    truth = np.array([[0, 9], [1, 8], [2, 7]])
+
+    def scales(target, source=np.arange(10)):
+        f = SelfMap(source=source, target=np.asarray(target), confidence=np.ones(len(source)),
+                    voted=np.ones(len(source), bool), distortion_mean=0.0, distortion_p90=0.0,
+                    involution_error=0.0, coverage=1.0)
+        sym = Symmetry(samples=np.arange(10), void=False, coverage=10, maps=(f,))
+        return (Scale(scale=1.0, pair_indices=np.arange(1), pairs=truth[:1], points=np.arange(10),
+                      labels=np.zeros(10, np.int64), symmetries=(sym,)),)
+
+    assert own_map(scales(9 - np.arange(10)), truth, X, 1.0) == 1.0  # the mirror
+    assert own_map(scales(np.arange(10)), truth, X, 1.0) == 0.0  # the identity makes none
+    # within 2 h of the mate counts (0 -> 9, 1 -> 9, 2 -> 9), 3 h does not (9 -> 3, 8 -> 4, 7 -> 5); nor does a
+    # source the map does not reach
+    assert own_map(scales(np.minimum(12 - np.arange(10), 9)), truth, X, 1.0) == 0.5
+    assert own_map(scales(9 - np.arange(5), np.arange(5)), truth, X, 1.0) == 0.5
+    assert own_map((), truth, X, 1.0) == 0.0
 
 
 def test_absent_data_is_skipped_and_other_sections_kept(quick, tmp_path):

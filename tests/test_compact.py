@@ -208,6 +208,26 @@ def test_the_fused_mirrors_of_copies_on_a_base_held_still_are_split():
     np.testing.assert_array_equal(out[0].symmetries[0].samples, every)
 
 
+def test_a_mirror_grown_beyond_its_domain_as_the_identity_is_still_its_domains_mirror():
+    # copy 0's own mirror, grown along the shape (maps.py's reach="shape") where it is the identity: the
+    # rest hangs from the copy's axis, so holding it still keeps every distance. Most rows are held
+    # still, but the copy's own ones move: its mirror, not the identity (the 2D three-figure scene's
+    # first figure, whose mirror went for an arm-to-leg map before)
+    T, copy = _copies_on_a_bar()
+    every = np.arange(2 * N)
+    grown = _map(every, np.r_[OBJECTS[0][::-1], np.arange(30, 2 * N)], T)
+    assert grown.distortion_p90 == 0 and grown.involution_error == 0
+    arm = _map(OBJECTS[0][:8], OBJECTS[0][:8] + 1, T)  # a small consistent map of a part of the copy
+    out = compact_scales(T, (_scale(10.0, _sym(OBJECTS[0], arm, grown)),), h=1.0, max_distortion=0.03,
+                         max_involution=1.0)
+    assert len(out) == 1 and len(out[0].symmetries) == 1
+    best = out[0].symmetries[0].maps[0]
+    sel = np.isin(best.source, OBJECTS[0])
+    np.testing.assert_array_equal(best.target[sel], 29 - best.source[sel])
+    dom = out[0].symmetries[0].samples
+    assert set(OBJECTS[0]) <= set(dom) and not np.isin(dom, OBJECTS[1:]).any()  # the bar near it may join
+
+
 def test_the_identity_is_no_symmetry():
     still = _map(OBJECTS[0], OBJECTS[0])
     assert still.distortion_p90 == 0 and still.involution_error == 0  # an isometry, and an involution

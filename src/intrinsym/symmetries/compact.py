@@ -34,7 +34,10 @@ torso and legs). The self-maps (:mod:`.maps`) say what each symmetry is, so:
    copies swapped, the middle one mirrored) and stay one symmetry. A map
    that holds 90% of its rows still (d(x, f(x)) at most a spacing) is the
    identity and goes, and so does a symmetry whose best map holds half of
-   them still once the parts it holds still are split off.
+   them still once the parts it holds still are split off. Rows are counted
+   on the symmetry's own domain: a map grown beyond it (``reach="shape"``)
+   is the identity on whatever hangs from the domain's axis, and a thin
+   figure's mirror grown over the rest of a scene holds most rows still.
 3. **Repeats merged.** A symmetry repeats an earlier one (of a larger scale)
    when their domains overlap at IoU >= ``repeat_iou`` (or it lies inside
    the earlier one and covers half of it) and half of its rows are the
@@ -190,14 +193,17 @@ def _kept_maps(D, sym, h, max_distortion, max_involution):
 
     Maps that hold half their rows still come after the others (a mirror of copies on a base held still
     is a symmetry once the base is split off; the identity on part of a mirror's domain is not its best map).
+    Held still on the symmetry's samples, that is: a 2D three-figure scene's first figure has its own
+    mirror grown over the rest of the scene as the identity (the rest hangs from its axis), 337 rows of
+    which half are still, and put last it lost to an arm-to-leg map (docs/decisions.md, issue 17).
     """
     n = len(D)
     maps, images, extents = [], [], []
-    for m in sorted(sym.maps, key=lambda m: width(D, m) <= STILL * h):
+    for m in sorted(sym.maps, key=lambda m: width(D, m, within=sym.samples) <= STILL * h):
         if not consistent(m, max_distortion, max_involution):
             continue
         e = extent(m)
-        if len(e) == 0 or width(D, m, IDENTITY_Q) <= STILL * h:
+        if len(e) == 0 or width(D, m, IDENTITY_Q, within=sym.samples) <= STILL * h:
             continue
         if any(_inside(e, f) >= INSIDE and explained(D, [g], m, h) >= AGREE for f, g in zip(extents, images)):
             continue
@@ -207,9 +213,13 @@ def _kept_maps(D, sym, h, max_distortion, max_involution):
     return maps, images, extents
 
 
-def width(D, m, q: float = 50.0) -> float:
-    """A map's median geodesic width d(x, f(x)) over its confident rows (or its ``q``-th percentile)."""
+def width(D, m, q: float = 50.0, within: np.ndarray | None = None) -> float:
+    """A map's median geodesic width d(x, f(x)) over its confident rows (or its ``q``-th percentile);
+    ``within``: over the rows whose source lies in these samples only (none there: all rows)."""
     ok = m.confidence >= CONFIDENT
+    if within is not None:
+        inside = ok & np.isin(m.source, within)
+        ok = inside if inside.any() else ok
     return float(np.percentile(D[m.source[ok], m.target[ok]], q)) if ok.any() else 0.0
 
 
@@ -451,7 +461,7 @@ def compact_scales(D: np.ndarray, scales, *, h: float, max_distortion: float, ma
             if new is None:
                 continue
             for new in _parts(D, new, h, min_part, adjacency, L, sibling_width) if min_part else [new]:
-                if width(D, new.maps[0]) <= STILL * h:  # most of it held still: the identity
+                if width(D, new.maps[0], within=new.domain) <= STILL * h:  # most of it held still: the identity
                     continue
                 # a repeat of a larger scale's symmetry (or of this one's) is merged there
                 _merge_into(D, [e for lev in levels for e in lev[1]] + entries, new, h, repeat_iou, entries)
