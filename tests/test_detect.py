@@ -254,10 +254,15 @@ def test_generated_mesh_options_checked(kw, pattern):
 
 
 @functools.lru_cache(maxsize=None)
+def _scene(n_figures, seed):
+    return detect(figures_on_base(n_figures), rng=seed, cache=False)
+
+
+@functools.lru_cache(maxsize=None)
 def _scene_ious(n_figures, seed):
     from intrinsym.evaluation import best_match
 
-    res = detect(figures_on_base(n_figures), rng=seed, cache=False)
+    res = _scene(n_figures, seed)
     lab = figure_index(res.samples.positions, n_figures=n_figures)
     group = best_match(res, np.flatnonzero(lab > 0))
     below = res.scales[group[1]].scale if group[1] >= 0 else None
@@ -280,6 +285,25 @@ def test_copies_together_at_one_scale(n_figures, seed):
 def test_each_copy_at_a_smaller_scale(n_figures, seed):
     _, copies = _scene_ious(n_figures, seed)
     assert min(copies) >= 0.5, copies
+
+
+@pytest.mark.parametrize("n_figures, seed", _RUNS)
+def test_each_copys_own_mirror_is_a_map(n_figures, seed):
+    # a symmetry is a map: for each figure, some reported map sends at least half of its samples (those
+    # more than a spacing off its axis) within 2 h of their mirror images. Before the compaction counted
+    # a map's still rows on its symmetry's own samples, the first figure of the three-figure scene at
+    # seed 1 (and the third at seed 2) had only an arm-to-leg map: 0.03 (0.01)
+    res = _scene(n_figures, seed)
+    X = np.asarray(res.samples.positions)
+    fig = figure_index(X, n_figures=n_figures)
+    h = res.samples.spacing
+    images = [f.image(len(X)) for sc in res.scales for s in sc.symmetries for f in s.maps]
+    for f in range(1, n_figures + 1):
+        idx = np.flatnonzero((fig == f) & (np.abs(X[:, 0] - 24.0 * (f - 0.5)) > h))  # figures 24 apart
+        mirror = np.c_[2 * 24.0 * (f - 0.5) - X[idx, 0], X[idx, 1]]
+        made = max(np.mean((g[idx] >= 0) & (np.linalg.norm(X[np.maximum(g[idx], 0)] - mirror, axis=1) <= 2 * h))
+                   for g in images)
+        assert made >= 0.5, (f, made)
 
 
 def test_scale_clusters_from_a_sample_of_the_pairs_match_all_pairs():
