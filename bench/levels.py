@@ -459,21 +459,23 @@ def _share(rows, key):
 #: directions, of the same runs: seed 1, 3,000 samples, enhanced labels): (date, the automatic captions'
 #: digest then, captions). A figure whose result has changed since shows only its automatic captions.
 LOOKED = {
-    "levels_family.png": ("2026-12-24", "57c6523d71", [
+    "levels_family.png": ("2026-12-24", "ebc6eef730", [
         "0: the scene's mirror: the three hearts, their stems and the bar (all 500 samples)",
-        "1: each heart's own mirror, one colour a heart: the left one (139 samples), the middle one (139), "
-        "the right one (148, IoU 0.85; before the detection again on halves 90, IoU 0.65); and two pieces "
-        "of 68 and 57 samples, on the bar and at the right heart's upper lobe",
+        "1: each heart's own mirror, one colour a heart, each with a stretch of the bar below it: the right "
+        "one (172 samples, blue), the left (165, orange), the middle (139, green); the two pieces on the "
+        "bar and the right heart's lobe of before (68 and 57 samples) are gone (a map's still rows counted "
+        "on its own domain)",
     ]),
-    "levels_ballet.png": ("2026-12-24", "234c122a11", [
+    "levels_ballet.png": ("2026-12-24", "be675125c3", [
         "0: the outer dancers and the base (379 samples): the scene's mirror swapping them; the middle "
         "dancer is left out",
-        "1: the base and the three dancers' bodies, some arms missing (443; 417 before the maps after the "
-        "scene's mirror): a dancer-to-dancer map",
+        "1: the base and the three dancers' bodies, some arms missing (443): a dancer-to-dancer map",
         "2: the middle dancer's torso, head and leg, no arms (84): its own mirror on the body; and a piece "
         "of the right dancer's leg and arm (49)",
-        "3: each dancer's own mirror, arms included: the middle one (115), the left (110), the right (88); "
-        "and four pieces of leg and base (72, 52, 45, 42)",
+        "3: each dancer's own mirror: the left one whole with its leg (135, orange), the middle one without "
+        "its leg (115, green), the right one (136, blue: its raised arm, leg and the base to its right, "
+        "with its head, torso and other arm as a nested symmetry of 72, red); the four pieces of leg and "
+        "base of before are gone",
     ]),
     "levels_michael0.png": ("2026-12-24", "ec6ae0bd94", [
         "0: the torso and legs (2,304 samples) with hands, forearms and feet apart: limb maps, a patchwork",
