@@ -444,15 +444,13 @@ def run(ctx) -> dict:
             "fragile": FRAGILE, "factors": FACTORS}
 
 
-def _own_maps(rows):
-    """Objects whose own mirror a reported map makes (half its truth pairs or more), of those with truth."""
-    vals = [d["own_map"] for r in rows for d in r.get("diagnosis", []) if "own_map" in d]
+def _reached(vals):
+    """How many of ``vals`` reach the goal, as "k/n" ("-" for none)."""
     return f"{sum(v >= GOAL for v in vals)}/{len(vals)}" if vals else "-"
 
 
 def _share(rows, key):
-    vals = [o for r in rows for o in r[key]]
-    return f"{sum(v >= GOAL for v in vals)}/{len(vals)}" if vals else "-"
+    return _reached([o for r in rows for o in r[key]])
 
 
 #: What each scale of the overview figures holds, written by looking at them (larger views, three
@@ -576,7 +574,8 @@ def render(res: dict, ctx, figures) -> str:
             continue
         summary.append([kind, len(rs), f"{sum(r['group'] >= GOAL for r in rs)}/{len(rs)}",
                         f"{sum(r['raw_group'] >= GOAL for r in rs)}/{len(rs)}", _share(rs, "objects"),
-                        _share(rs, "raw_objects"), _own_maps(rs), span([r["scales"] for r in rs], 0),
+                        _share(rs, "raw_objects"),
+                        _reached([d["own_map"] for r in rs for d in r.get("diagnosis", [])]), span([r["scales"] for r in rs], 0),
                         span([r["raw_scales"] for r in rs], 0)])
     out += [table(["scenes", "runs", "group found", "group found (raw)", "objects found", "objects found (raw)",
                    "own map made", "scales", "raw scales"], summary, "lrrrrrrrr"), "",
@@ -602,15 +601,13 @@ def render(res: dict, ctx, figures) -> str:
                 table(["scene", "seed", "copy", "truth pairs", "in Phi", "raw scale", "landed", "cluster IoU",
                        "raw IoU", "compact IoU", "own map"],
                       [[r["scene"], r["seed"], c + 1, d["pairs"], f2(d["in_phi"]), d["scale"], f2(d["landed"]),
-                        f2(d["cluster_iou"]), f2(r["raw_objects"][c]), f2(r["objects"][c]),
-                        f2(d["own_map"]) if "own_map" in d else "-"] for r, c, d in diag],
+                        f2(d["cluster_iou"]), f2(r["raw_objects"][c]), f2(r["objects"][c]), f2(d["own_map"])]
+                       for r, c, d in diag],
                       "lrrrrrrrrrr"), "", "</details>", "",
                 f"- Mean over copies: in Phi {np.mean([d['in_phi'] for _, _, d in diag]):.2f}, landed in one "
                 f"scale {np.mean([d['landed'] for _, _, d in diag]):.2f}, cluster IoU "
-                f"{np.mean([d['cluster_iou'] for _, _, d in diag]):.2f}"
-                + (f", own map (the best reported map's share of the pairs, *own map*) "
-                   f"{np.mean([d['own_map'] for _, _, d in diag]):.2f}." if all("own_map" in d for _, _, d in diag)
-                   else "."), ""]
+                f"{np.mean([d['cluster_iou'] for _, _, d in diag]):.2f}, own map (the best reported map's share "
+                f"of the pairs, *own map*) {np.mean([d['own_map'] for _, _, d in diag]):.2f}.", ""]
     if single:
         out += ["Single meshes (seed 1, 3,000 samples):", "",
                 table(["mesh", "scales", "raw scales", "symmetries", "raw symmetries", "repeats", "compaction s"],
