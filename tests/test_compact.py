@@ -319,6 +319,32 @@ def test_repeats_left_after_the_maps_are_refined_are_merged():
     assert merge_repeats(D, scales[:1], h=1.0) == scales[:1]
 
 
+def test_the_mirror_on_most_of_a_later_larger_domain_is_merged_into_it():
+    from dataclasses import replace
+
+    from intrinsym.symmetries.compact import merge_repeats
+
+    # the scene's mirror on 70 of its 90 samples reported at a larger width than the whole scene's (the
+    # body's mirror at a small width holding the limbs' maps of larger ones, TOSCA michael0): IoU 0.78,
+    # below repeat_iou, but inside it and more than half of it, the same map: one symmetry, the larger
+    inner = np.arange(10, 80)
+    scales = (_scale(60.0, replace(_sym(inner, _map(inner, 89 - inner)), raw=((1, 0),), parent=(1, 0))),
+              _scale(20.0, replace(_sym(np.arange(N), WHOLE), raw=((4, 0),))),
+              _scale(15.0, replace(_sym(OBJECTS[1], WHOLE), raw=((6, 0),), parent=(1, 0))))
+    out = merge_repeats(D, scales, h=1.0)
+    assert [len(sc.symmetries) for sc in out] == [1, 1]
+    assert out[0].scale == 20.0 and out[0].symmetries[0].raw == ((4, 0), (1, 0))
+    np.testing.assert_array_equal(out[0].symmetries[0].samples, np.arange(N))
+    # the middle object's own mirror is the scene's restricted to a third of it: an object, no repeat
+    np.testing.assert_array_equal(out[1].symmetries[0].samples, OBJECTS[1])
+    assert out[1].symmetries[0].parent == (0, 0)
+    # off, or with another map on the inner domain (a shift of the objects), nothing merges
+    assert [len(sc.symmetries) for sc in merge_repeats(D, scales, h=1.0, contained=False)] == [1, 1, 1]
+    shift = _map(np.arange(10, 60), np.arange(40, 90))
+    other = (replace(scales[0], symmetries=(replace(scales[0].symmetries[0], maps=(shift,)),)),) + scales[1:]
+    assert [len(sc.symmetries) for sc in merge_repeats(D, other, h=1.0)] == [1, 1, 1]
+
+
 def test_halves_of_a_mirror_are_the_two_sides_of_its_axis():
     from intrinsym.symmetries.compact import halves
 

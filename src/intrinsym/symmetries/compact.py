@@ -690,7 +690,8 @@ def _scales_of(D, levels, h, scales) -> tuple[Scale, ...]:
     return tuple(result)
 
 
-def merge_repeats(D: np.ndarray, scales, *, h: float, repeat_iou: float = 0.8) -> tuple[Scale, ...]:
+def merge_repeats(D: np.ndarray, scales, *, h: float, repeat_iou: float = 0.8,
+                  contained: bool = True) -> tuple[Scale, ...]:
     """The scales with every symmetry that repeats an earlier one (larger scales first) merged into it.
 
     A repeat: domains at IoU >= ``repeat_iou`` and the maps of one making at
@@ -702,23 +703,54 @@ def merge_repeats(D: np.ndarray, scales, *, h: float, repeat_iou: float = 0.8) -
     lists the other's raw symmetries, its scale takes the other's scale's
     pairs in (as a compact level has the pairs of every raw scale it stands
     for); ``parent`` indices follow.
+
+    With ``contained``, also a repeat in either order of scales: a symmetry
+    lying inside a larger one (``INSIDE`` of its domain) and covering half of
+    it or more, whose maps are that one's (``SAME_MAP`` of their rows made by
+    its maps, mean over its maps), is that one again, merged into the
+    smallest such. Step 3 meets repeats largest scale first, so it misses
+    those whose container comes later: the body's mirror at a small width
+    after the limbs' maps of larger widths, found again on half the body
+    (TOSCA michael0, seed 0). Half the rows would not do here: a figure's
+    clean mirror lies inside a map that is the mirror on 57% of its rows
+    (its rows made at 0.62). Domains at IoU >= ``repeat_iou`` go by the
+    first test, the earlier one kept.
     """
     n = len(D)
-    kept: list = []  # (k, j, symmetry, images)
+    flat = [(k, j, sym, [m.image(n) for m in sym.maps])
+            for k, sc in enumerate(scales) for j, sym in enumerate(sc.symmetries)]
     into: dict = {}
-    for k, sc in enumerate(scales):
-        for j, sym in enumerate(sc.symmetries):
-            images = [m.image(n) for m in sym.maps]
-            for k2, j2, other, other_images in kept:
-                if _iou(sym.samples, other.samples) < repeat_iou or not sym.maps or not other.maps:
-                    continue
-                ab = np.mean([explained(D, other_images, m, h) for m in sym.maps])
-                ba = np.mean([explained(D, images, m, h) for m in other.maps])
-                if max(ab, ba) >= REPEAT_AGREE:
-                    into[(k, j)] = (k2, j2)
-                    break
-            else:
-                kept.append((k, j, sym, images))
+    if contained:
+        # larger domains first, so that a container is known to stay before anything merges into it
+        by_size = sorted(flat, key=lambda t: -len(t[2].samples))
+        for k, j, sym, _ in by_size:
+            if not sym.maps:
+                continue
+            homes = [(len(other.samples), k2, j2) for k2, j2, other, other_images in by_size
+                     if len(other.samples) > len(sym.samples) and (k2, j2) not in into and other.maps
+                     and len(sym.samples) >= HALF * len(other.samples)
+                     and _inside(sym.samples, other.samples) >= INSIDE
+                     and _iou(sym.samples, other.samples) < repeat_iou  # those: the test below
+                     and np.mean([explained(D, other_images, m, h) for m in sym.maps]) >= SAME_MAP]
+            if homes:
+                into[(k, j)] = min(homes)[1:]
+    kept: list = []  # (k, j, symmetry, images)
+    for k, j, sym, images in flat:
+        if (k, j) in into:
+            continue
+        for k2, j2, other, other_images in kept:
+            if _iou(sym.samples, other.samples) < repeat_iou or not sym.maps or not other.maps:
+                continue
+            ab = np.mean([explained(D, other_images, m, h) for m in sym.maps])
+            ba = np.mean([explained(D, images, m, h) for m in other.maps])
+            if max(ab, ba) >= REPEAT_AGREE:
+                into[(k, j)] = (k2, j2)
+                break
+        else:
+            kept.append((k, j, sym, images))
+    for key in into:  # a container merged by IoU later: to its home
+        while into[key] in into:
+            into[key] = into[into[key]]
     if not into:
         return tuple(scales)
     raw = {(k, j): list(s.raw) for k, j, s, _ in kept}
