@@ -39,7 +39,10 @@ def test_version(capsys):
     with pytest.raises(SystemExit) as e:
         main(["--version"])
     assert e.value.code == 0
-    assert capsys.readouterr().out.startswith("intrinsym ")
+    from importlib.metadata import version
+
+    # the version written in the package is the installed distribution's (pyproject reads it from there)
+    assert capsys.readouterr().out.strip() == f"intrinsym {version('intrinsym')}"
 
 
 def test_console_script_and_module():

@@ -1,6 +1,3 @@
-from importlib.metadata import PackageNotFoundError, version
-
-try:
-    __version__ = version("intrinsym")
-except PackageNotFoundError:  # running from a source tree that is not installed
-    __version__ = "0.1.0"
+# The one place the version is written: pyproject.toml reads it from here (setuptools' attr, without
+# importing), and reading it from the installed metadata instead cost 60 ms of every command's start.
+__version__ = "0.1.0"
