@@ -7,6 +7,8 @@ side by side like a Family scene's figures. Its isometries: the whole segment's 
 
 import numpy as np
 import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
 
 from intrinsym.results import Scale, Symmetry
 from intrinsym.symmetries.compact import _further, compact_scales, consistent, explained, extent
@@ -388,3 +390,42 @@ def test_a_half_is_detected_again_where_no_smaller_symmetry_holds_it():
     assert calls == []
     assert [[s.samples.tolist() for s in sc.symmetries] for sc in with_step] == \
         [[s.samples.tolist() for s in sc.symmetries] for sc in _compact(held, near=None)]
+
+
+def _interval_symmetry(lo, size, kind, raw):
+    dom = np.arange(lo, min(N, lo + size))
+    if kind == 0:  # the segment's mirror on this domain (its images may lie outside it)
+        m = _map(dom, N - 1 - dom)
+    elif kind == 1:  # the domain's own mirror
+        m = _map(dom, dom[::-1])
+    else:  # a shift by an object's length, where it stays on the segment
+        src = dom[dom + 30 < N] if (dom + 30 < N).any() else dom
+        m = _map(src, np.minimum(src + 30, N - 1))
+    return Symmetry(samples=dom, void=False, coverage=len(dom), maps=(m,), raw=(raw,))
+
+
+# few places and sizes, so that domains nest and repeat (a repeat of a container merged into a third one)
+@given(st.lists(st.lists(st.tuples(st.sampled_from([0, 5, 10, 30]), st.sampled_from([30, 50, 60, 75, 90]),
+                                   st.integers(0, 2)), min_size=1, max_size=3), min_size=1, max_size=4))
+@settings(max_examples=60, deadline=None)
+def test_merging_repeats_keeps_every_raw_symmetry_once_and_is_done_in_one_pass(spec):
+    from intrinsym.symmetries.compact import merge_repeats
+
+    scales = tuple(_scale(100.0 - 10 * k, *[_interval_symmetry(lo, size, kind, (k, j))
+                                           for j, (lo, size, kind) in enumerate(syms)])
+                   for k, syms in enumerate(spec))
+    out = merge_repeats(D, scales, h=1.0)
+    # nothing lost, nothing counted twice: every raw symmetry stands in exactly one reported one
+    raws = [r for sc in out for s in sc.symmetries for r in s.raw]
+    assert sorted(raws) == sorted(r for sc in scales for s in sc.symmetries for r in s.raw)
+    kept = {(s.samples.tobytes(), s.maps[0].target.tobytes()) for sc in out for s in sc.symmetries}
+    assert kept <= {(s.samples.tobytes(), s.maps[0].target.tobytes()) for sc in scales for s in sc.symmetries}
+    for sc in out:
+        assert sc.symmetries  # no empty scale left
+        for s in sc.symmetries:
+            if s.parent is not None:
+                k, j = s.parent
+                assert 0 <= k < len(out) and 0 <= j < len(out[k].symmetries)
+    # what is left repeats nothing: a second pass merges nothing
+    again = merge_repeats(D, out, h=1.0)
+    assert [len(sc.symmetries) for sc in again] == [len(sc.symmetries) for sc in out]
