@@ -475,9 +475,11 @@ LOOKED = {
         "with its head, torso and other arm as a nested symmetry of 72, red); the four pieces of leg and "
         "base of before are gone",
     ]),
-    "levels_michael0.png": ("2026-12-24", "ec6ae0bd94", [
-        "0: the torso and legs (2,304 samples) with hands, forearms and feet apart: limb maps, a patchwork",
-        "1: head, torso, each arm, each leg and a hip patch, each a colour: limb-to-limb maps",
+    "levels_michael0.png": ("2026-12-24", "f1947a8e2b", [
+        "0: limb maps, each arm and lower leg a colour (five symmetries, 442-1,146 samples), the torso bare; "
+        "the torso-and-legs piece of before (2,304) is gone: the body's mirror again, merged into scale 2",
+        "1: head, the torso's sides, each arm and leg a colour, the middle of the torso bare: limb-to-limb "
+        "maps (eight); the 2,340-sample one of before (the body's mirror again) is gone",
         "2: the whole body (2,949), and nested in it the torso with the head (1,654) and an arm and leg (880)",
         "3: the whole body but a hand and a foot (2,422): a body-wide map",
         "4: the whole body but a hand (2,627)",
