@@ -1,3 +1,3 @@
 # The one place the version is written: pyproject.toml reads it from here (setuptools' attr, without
-# importing), and reading it from the installed metadata instead cost 60 ms of every command's start.
+# importing); reading the installed metadata at import cost the version() call, 4-9 ms (docs/decisions.md).
 __version__ = "0.1.0"

@@ -175,6 +175,12 @@ def _iou(a: np.ndarray, b: np.ndarray) -> float:
     return inter / union if union else 1.0
 
 
+def _most_of(a: np.ndarray, b: np.ndarray) -> bool:
+    """Whether domain ``a`` lies inside ``b`` (``INSIDE`` of it) and covers half of ``b`` or more: step 3's
+    other repeat (the body's mirror found again on three quarters of the body)."""
+    return _inside(a, b) >= INSIDE and len(a) >= HALF * len(b)
+
+
 def _inside(a: np.ndarray, b: np.ndarray) -> float:
     """Share of ``a`` inside ``b``."""
     return len(np.intersect1d(a, b, assume_unique=True)) / len(a) if len(a) else 0.0
@@ -370,8 +376,7 @@ def _repeat_of(D, entries, new, h, repeat_iou):
     (the middle figure of a Family scene) covers a third of it: no repeat.
     """
     for e in entries:
-        same_place = _iou(e.domain, new.domain) >= repeat_iou or (
-            _inside(new.domain, e.domain) >= INSIDE and len(new.domain) >= HALF * len(e.domain))
+        same_place = _iou(e.domain, new.domain) >= repeat_iou or _most_of(new.domain, e.domain)
         if same_place and np.mean([explained(D, e.images, m, h) for m in new.maps]) >= REPEAT_AGREE:
             return e
     return None
@@ -728,8 +733,7 @@ def merge_repeats(D: np.ndarray, scales, *, h: float, repeat_iou: float = 0.8,
                 continue
             homes = [(len(other.samples), k2, j2) for k2, j2, other, other_images in by_size
                      if len(other.samples) > len(sym.samples) and (k2, j2) not in into and other.maps
-                     and len(sym.samples) >= HALF * len(other.samples)
-                     and _inside(sym.samples, other.samples) >= INSIDE
+                     and _most_of(sym.samples, other.samples)
                      and _iou(sym.samples, other.samples) < repeat_iou  # those: the test below
                      and np.mean([explained(D, other_images, m, h) for m in sym.maps]) >= SAME_MAP]
             if homes:
