@@ -8,7 +8,11 @@ Every map of every non-void symmetry (``Symmetry.maps``), on the mesh's vertices
   ``t * sqrt(area)`` (t = 0.05, 0.1) of a symmetric mate, under the single best map and under the
   best map of each point ("best of"); the baseline is one global reflection from functional maps
   (:mod:`bench.fmap_baseline`, pyFM: the orientation-reversing self-map with ZoomOut), the identity
-  the reference every map must beat (it scores the points on the symmetry axis).
+  the reference every map must beat (it scores the points on the symmetry axis). A second reference,
+  *plane mirror* (:func:`bench.mapscore.plane_mirror`): the mesh reflected in the plane through its
+  centroid that fits it best, each vertex to the vertex nearest its reflection. Where its residual is
+  about zero (the mesh mirror symmetric vertex for vertex) it is the exact mirror, and its share is
+  the most any mirror map can score against the hand-placed feature points: their ceiling.
 - **KIDS dense map**: the mean geodesic error, in % of the diameter, of the map of the largest
   reflection (the map that carries the most vertices among those with involution error < 2% L_X).
 - **Scenes of several objects**, where one global map cannot say what goes where: copy-to-copy
@@ -34,6 +38,8 @@ import numpy as np
 from ._common import f2, progress, table
 
 THRESHOLDS = (0.05, 0.1)
+#: a plane mirror whose reflected vertices lie this close to the mesh on average (sqrt(area)) is exact
+EXACT = 0.001
 SEED = 1
 SCENE_SEEDS = [1, 2, 3]
 #: the 3D scenes' seeds (each run is three TOSCA meshes' worth of distances)
@@ -78,7 +84,7 @@ def features(ctx, detect):
     from intrinsym import load_shape
 
     from .features import cases, feature_vertices, orbits
-    from .mapscore import MeshGeodesics, feature_orbit_accuracy
+    from .mapscore import MeshGeodesics, feature_orbit_accuracy, plane_mirror
 
     rows = []
     for name, cls, path, pid, sym in cases(ctx):
@@ -95,10 +101,13 @@ def features(ctx, detect):
         base, t_base = _baseline(mesh)
         theirs = feature_orbit_accuracy(mesh, [base], fv, orb, THRESHOLDS, geodesics=geo) if base is not None \
             else None
+        mirror, fit = plane_mirror(mesh)
         best = ours["thresholds"][THRESHOLDS[0]]["single_best"]["map"]
         rows.append({"mesh": name, "class": cls, "scales": len(res.scales), "maps": len(maps),
                      "points": ours["n_scored"], "ours": _shares(ours),
                      "baseline": _shares(theirs) if theirs else None,
+                     "mirror": _shares(feature_orbit_accuracy(mesh, [mirror], fv, orb, THRESHOLDS, geodesics=geo)),
+                     "mirror_residual": fit["residual_mean"],
                      "best_map": list(keys[best][:3]) if best >= 0 else None,
                      "best_map_samples": int(len(keys[best][3].source)) if best >= 0 else 0,
                      "t_maps": res.timings.get("maps", float("nan")), "t_after_distances":
@@ -314,6 +323,13 @@ def run(ctx) -> dict:
             "baseline": {"available": fmap_baseline.available(), "options": dict(fmap_baseline.DEFAULTS)}}
 
 
+def _residual(r) -> str:
+    """The plane mirror's mean residual, and whether it is the exact mirror."""
+    if r.get("mirror_residual") is None:
+        return "-"
+    return f"{r['mirror_residual']:.4f}" + (" (exact)" if r["mirror_residual"] <= EXACT else "")
+
+
 def _pct(x):
     return "-" if x is None or x != x else f"{100 * x:.1f}%"
 
@@ -328,15 +344,18 @@ def render(res: dict, ctx, figures) -> str:
         body = []
         for r in feats:
             o, b = r["ours"], r["baseline"]
+            mi = r.get("mirror")
             body.append([r["mesh"], r["class"], r["points"], r["maps"], f2(o[t0]["single"]), f2(o[t0]["best_of"]),
-                         f2(b[t0]["single"]) if b else "-", f2(o[t0]["identity"]), f2(o[t1]["single"]),
+                         f2(b[t0]["single"]) if b else "-", f2(o[t0]["identity"]),
+                         f2(mi[t0]["single"]) if mi else "-", _residual(r), f2(o[t1]["single"]),
                          f2(b[t1]["single"]) if b else "-", f2(o[t1]["identity"]),
                          "-" if r["best_map"] is None else "{}/{}/{}".format(*r["best_map"]),
                          f"{r['t_maps']:.1f}", f"{r['t_after_distances']:.1f}"])
         out += [f"Feature orbits: share of feature points sent within t sqrt(area) of a symmetric mate (seed "
                 f"{res['seed']}, 3,000 samples, defaults).", "",
                 table(["mesh", "class", "points", "maps", f"single best map, {t0}", f"best of, {t0}",
-                       f"baseline, {t0}", f"identity, {t0}", f"single best, {t1}", f"baseline, {t1}",
+                       f"baseline, {t0}", f"identity, {t0}", f"plane mirror, {t0}",
+                       "its residual (sqrt(area))", f"single best, {t1}", f"baseline, {t1}",
                        f"identity, {t1}", "best map (scale/symmetry/map)", "maps stage (s)",
                        "stages after the distances (s)"], body), ""]
         by_class: dict = {}
@@ -346,10 +365,15 @@ def render(res: dict, ctx, figures) -> str:
         for cls, rs in by_class.items():
             ours = np.mean([r["ours"][t0]["single"] for r in rs])
             base = [r["baseline"][t0]["single"] for r in rs if r["baseline"]]
+            exact = [r["mirror"][t0]["single"] for r in rs if r.get("mirror") and r["mirror_residual"] <= EXACT]
             rows.append([cls, len(rs), f2(ours), f2(np.mean(base)) if base else "-",
+                         f2(np.mean(exact)) if len(exact) == len(rs) else "-",
                          ("yes" if ours >= np.mean(base) else "no") if base else "-"])
-        out += [f"Per class, at {t0} (mean over the class's meshes):", "",
-                table(["class", "meshes", "ours (single best map)", "baseline", "ours >= baseline"], rows), ""]
+        out += [f"Per class, at {t0} (mean over the class's meshes); *ceiling*: the plane mirror's share where "
+                f"every mesh of the class is mirror symmetric vertex for vertex (residual <= {EXACT} sqrt(area)), "
+                "the most a mirror map can score against these feature points:", "",
+                table(["class", "meshes", "ours (single best map)", "baseline", "ceiling", "ours >= baseline"],
+                      rows), ""]
         after = [r["t_after_distances"] for r in feats if r["points"] and r.get("t_after_distances")]
         big = [r["t_after_distances"] for r in feats if r["mesh"].startswith(("tosca", "scape"))]
         out += [f"- Ours >= the baseline in {sum(r[-1] == 'yes' for r in rows)} of {len(rows)} classes at {t0}; "

@@ -28,7 +28,8 @@ import numpy as np
 import scipy.sparse as sp
 from scipy.sparse.csgraph import connected_components
 
-__all__ = ["feature_orbit_accuracy", "dense_map_error", "orbit_mates", "MeshGeodesics", "UNMAPPED_ERROR"]
+__all__ = ["feature_orbit_accuracy", "dense_map_error", "orbit_mates", "MeshGeodesics", "UNMAPPED_ERROR",
+           "plane_mirror"]
 
 #: The error :func:`dense_map_error` charges an unmapped vertex in ``mean_unmapped_as_half`` (in
 #: units of the geodesic diameter): half the diameter, a typical error of a map that is plain wrong.
@@ -223,6 +224,40 @@ def feature_orbit_accuracy(mesh, vertex_maps, feature_vertices, orbits, threshol
     return {"thresholds": out_t, "errors": err[1:], "identity_errors": err[0], "scored": scored,
             "n_scored": int(n), "n_unscored": int(len(fv) - n), "n_maps": len(maps), "method": METHOD,
             "n_solves": geo.n_solves - solves0}
+
+
+def plane_mirror(mesh) -> tuple[np.ndarray, dict]:
+    """A reference map, not a detector: the mesh reflected in a plane, each vertex to the vertex nearest
+    its reflection.
+
+    The plane passes through the vertices' centroid; its normal is the one among the three principal
+    axes of the vertices and the three coordinate axes whose reflection lies closest to the mesh (the
+    least mean distance of reflected vertices to their nearest vertex). Where that residual is about
+    zero the mesh is mirror symmetric vertex for vertex (TOSCA's cat, horse and victoria are), the map
+    is its exact mirror, and its score against a ground truth is the most any mirror map can reach
+    there; elsewhere it is a reference of another kind (the nearest extrinsic mirror of a pose that is
+    not one).
+
+    Returns the (V,) map and ``{"normal", "residual_mean", "residual_p90"}``, the residuals in units
+    of sqrt(area).
+    """
+    from scipy.spatial import cKDTree
+
+    V = np.asarray(mesh.vertices, dtype=np.float64)
+    c = V.mean(axis=0)
+    _, _, axes = np.linalg.svd(V - c, full_matrices=False)
+    tree = cKDTree(V)
+    best = None
+    for n in [*axes, *np.eye(3)]:
+        n = n / np.linalg.norm(n)
+        R = V - 2.0 * ((V - c) @ n)[:, None] * n
+        d, j = tree.query(R)
+        if best is None or d.mean() < best[0].mean():
+            best = (d, j, n)
+    d, j, n = best
+    scale = np.sqrt(float(mesh.area))
+    return j.astype(np.int64), {"normal": [float(x) for x in n], "residual_mean": float(d.mean() / scale),
+                                "residual_p90": float(np.percentile(d, 90) / scale)}
 
 
 def dense_map_error(mesh, vertex_map, truth_map, *, n_probe: int = 1000, rng=0, diameter: float | None = None,

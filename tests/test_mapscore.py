@@ -224,3 +224,34 @@ def test_fmap_baseline_finds_the_mirror_of_a_bumpy_egg():
     assert ident["mean"] > 0.2  # what a map that found nothing would score
     assert got["mean"] < 0.01 and got["p90"] < 0.02  # measured: the mirror exactly, 0.0
     assert np.mean(m == mir) > 0.9
+
+
+def _bent_egg(rng):
+    """An icosphere bent so that x -> -x is its only mirror, vertex for vertex, then rotated and moved."""
+    s = trimesh.creation.icosphere(subdivisions=3, radius=1.0)
+    V = np.asarray(s.vertices, np.float64)
+    x, y, z = V.T
+    W = np.c_[x, 1.5 * (y + 0.3 * y ** 2), 2.0 * (z + 0.2 * z ** 2)]
+    Q, _ = np.linalg.qr(rng.normal(size=(3, 3)))
+    return W, Q, np.asarray(s.faces)
+
+
+def test_plane_mirror_finds_the_one_mirror_of_a_moved_bent_egg():
+    from bench.mapscore import plane_mirror
+
+    W, Q, F = _bent_egg(np.random.default_rng(3))
+    mesh = Mesh.from_arrays(W @ Q.T + [4.0, -2.0, 7.0], F)
+    m, info = plane_mirror(mesh)
+    np.testing.assert_array_equal(m, mirror_of(W))
+    assert abs(abs(np.dot(info["normal"], Q[:, 0])) - 1.0) < 1e-9  # the rotated x axis
+    assert info["residual_mean"] < 1e-9 and info["residual_p90"] < 1e-9
+
+
+def test_plane_mirror_of_a_mesh_with_no_mirror_reports_its_residual():
+    from bench.mapscore import plane_mirror
+
+    W, Q, F = _bent_egg(np.random.default_rng(4))
+    W[:, 0] += 0.4 * np.clip(W[:, 0], 0, None) ** 2  # one side swollen: no plane maps the mesh onto itself
+    mesh = Mesh.from_arrays(W @ Q.T, F)
+    _, info = plane_mirror(mesh)
+    assert info["residual_mean"] > 0.01
