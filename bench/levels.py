@@ -47,6 +47,9 @@ import numpy as np
 from ._common import f2, progress, span, table
 
 GOAL = 0.5
+#: a copy whose mirror changes its distances to the rest of the scene by more than this (in h, the
+#: diagnosis' *attachment*) hangs off its axis (tuning set: 0.3-0.4 h on the axis, fork-1 1.5, 2.4-19 off it)
+ATTACHED = 1.0
 TUNING = {"2D": ["bell-1", "crown-1", "fork-1", "Glas-1", "key-1", "octopus-1", "pencil-1", "spoon-1", "tree-1"],
           # added for the invariant parts (compact.py step 6), at seeds 0 and 4
           "2D more": ["Bone-1", "hammer-1", "guitar-1", "brick-01", "watch-1", "fountain-01", "children-1",
@@ -91,15 +94,24 @@ def level_scores(scales, lab, n_copies, need_map=True):
     return g[0], objects
 
 
-def diagnosis(res, truth_pairs, copy_of, lab):
+def diagnosis(res, truth_pairs, copy_of, lab, shape=None):
     """Stage by stage, per copy: the share of its ground-truth pairs in Phi (a voted pair within 2 h at both
     ends) and the raw scale most of them land in, and the best raw IoU with the copy at that scale.
 
     ``truth_pairs`` are (sample, sample) pairs of the copies' own mirrors, ``copy_of`` the copy of each,
-    ``lab`` each sample's copy (0: the base).
+    ``lab`` each sample's copy (0: the base). With ``shape`` (its distances read from the cache the
+    detection filled), also each copy's *attachment*: the mean over its truth pairs (a, b) and the
+    samples z off the copy of |d(a, z) - d(b, z)|, in h. About zero when the copy hangs from the rest on
+    its mirror axis; where it does not, the copy's mirror keeps its own distances but not those to the
+    rest of the scene (docs/decisions.md, issue 17, seventh session).
     """
     from intrinsym.evaluation import iou
 
+    D = None
+    if shape is not None:
+        from intrinsym import intrinsic_distances
+
+        D = np.asarray(intrinsic_distances(shape, res.samples, cache=True).matrix)
     pairs = res.voting.pairs
     X = np.asarray(res.samples.positions)
     h = res.samples.spacing
@@ -123,7 +135,16 @@ def diagnosis(res, truth_pairs, copy_of, lab):
         out.append({"pairs": int(len(tp)), "in_phi": hit / max(len(tp), 1), "scale": k,
                     "landed": float(np.mean(np.array(where) == k)) if where else 0.0, "cluster_iou": best,
                     "own_map": own_map(res.scales, tp, X, h)})
+        if D is not None and len(tp):
+            out[-1]["attachment"] = attachment(D, tp, np.flatnonzero(lab != c)) / h
     return out
+
+
+def attachment(D, truth_pairs, off) -> float:
+    """Mean over the pairs (a, b) and the samples z in ``off`` of |d(a, z) - d(b, z)| (distance units):
+    how far a copy's mirror, given by its pairs, is from keeping the copy's distances to the rest."""
+    a, b = truth_pairs[:, 0], truth_pairs[:, 1]
+    return float(np.mean(np.abs(D[np.ix_(a, off)] - D[np.ix_(b, off)])))
 
 
 def own_map(scales, truth_pairs, X, h) -> float:
@@ -271,7 +292,7 @@ def _family(ctx, name, seed):
                                           source=f"3 x mirrored {name}")
     res = detect(region, rng=seed, cache=True, n_samples=ctx.pick(500, 200))
     lab = _labels_2d(image, np.asarray(res.samples.positions))
-    return region, res, lab, diagnosis(res, *_mirror_pairs_2d(res, image, lab, 3), lab)
+    return region, res, lab, diagnosis(res, *_mirror_pairs_2d(res, image, lab, 3), lab, region)
 
 
 #: 2D Ballet poses: (upper arm, forearm) directions in degrees from the horizontal, pointing outward, for
@@ -365,7 +386,7 @@ def _ballet_2d(ctx, name, seed):
     region, arms = dancers(POSES[name])
     res = detect(region, rng=seed, cache=True, n_samples=ctx.pick(500, 200))
     lab = figure_index(np.asarray(res.samples.positions), len(arms), DANCE)
-    return region, res, lab, diagnosis(res, *_dancer_pairs(res, arms, lab), lab)
+    return region, res, lab, diagnosis(res, *_dancer_pairs(res, arms, lab), lab, region)
 
 
 def _row(scene, kind, seed, shape, res, lab, n, diag):
@@ -418,7 +439,7 @@ def run(ctx) -> dict:
             res = detect(mesh, n_samples=ctx.pick(3000, 400), rng=seed, cache=True)
             lab = face_labels[np.asarray(res.samples.face)]
             diag = diagnosis(res, *_feature_pairs_3d(ctx, res, mesh, face_labels, cls, len(meshes),
-                                                     len(meshes[0].vertices), attach), lab) if truth else []
+                                                     len(meshes[0].vertices), attach), lab, mesh) if truth else []
             rows.append(_row(f"{title}, {cls} poses {', '.join(map(str, poses))}", title, seed, mesh, res, lab,
                              len(meshes), diag))
     single = []
@@ -442,6 +463,13 @@ def run(ctx) -> dict:
                        "variants": {k: len(v) for k, v in variants(mesh, res, D).items()}})
     return {"rows": rows, "single": single, "figures": figures, "tuning": TUNING, "goal": GOAL,
             "fragile": FRAGILE, "factors": FACTORS}
+
+
+def _by_attachment(diag) -> str:
+    """Own maps made among copies attached on their axis and off it ("k/n at most 1.0 h, k/n above")."""
+    on = [d["own_map"] for d in diag if d.get("attachment", 0.0) <= ATTACHED]
+    off = [d["own_map"] for d in diag if d.get("attachment", 0.0) > ATTACHED]
+    return ", ".join(f"{_reached(v)} {what}" for v, what in ((on, f"at most {ATTACHED} h"), (off, "above")) if v)
 
 
 def _reached(vals):
@@ -601,11 +629,19 @@ def render(res: dict, ctx, figures) -> str:
                 "(*cluster IoU*, does the SCM separate it), then the compact result's IoU with the copy.", "",
                 "<details><summary>per copy</summary>", "",
                 table(["scene", "seed", "copy", "truth pairs", "in Phi", "raw scale", "landed", "cluster IoU",
-                       "raw IoU", "compact IoU", "own map"],
+                       "raw IoU", "compact IoU", "own map", "attachment (h)"],
                       [[r["scene"], r["seed"], c + 1, d["pairs"], f2(d["in_phi"]), d["scale"], f2(d["landed"]),
-                        f2(d["cluster_iou"]), f2(r["raw_objects"][c]), f2(r["objects"][c]), f2(d["own_map"])]
+                        f2(d["cluster_iou"]), f2(r["raw_objects"][c]), f2(r["objects"][c]), f2(d["own_map"]),
+                        f2(d["attachment"], 1) if "attachment" in d else "-"]
                        for r, c, d in diag],
-                      "lrrrrrrrrrr"), "", "</details>", "",
+                      "lrrrrrrrrrrr"), "", "</details>", "",
+                "- *Attachment*: the mean over the copy's truth pairs (a, b) and the samples z off the copy of "
+                "|d(a, z) - d(b, z)|, in h: about zero where the copy hangs from the rest on its mirror axis. "
+                "Where it does not (the stem under one of two lowest points, a hat's brim, a key's bit), the "
+                "copy's mirror keeps the copy's own distances but not its distances to the rest, which the "
+                "voting's signature proposals compare (docs/decisions.md). Own map made, by attachment: "
+                + "; ".join(f"{kind} {_by_attachment([d for r, _, d in diag if r['kind'] == kind])}"
+                            for kind in sorted({r["kind"] for r, _, _ in diag})) + ".", "",
                 f"- Mean over copies: in Phi {np.mean([d['in_phi'] for _, _, d in diag]):.2f}, landed in one "
                 f"scale {np.mean([d['landed'] for _, _, d in diag]):.2f}, cluster IoU "
                 f"{np.mean([d['cluster_iou'] for _, _, d in diag]):.2f}, own map (the best reported map's share "

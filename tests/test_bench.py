@@ -83,6 +83,30 @@ def test_the_levels_own_map_counts_what_a_map_makes():
     assert own_map((), truth, X, 1.0) == 0.0
 
 
+def test_the_attachment_is_zero_on_the_axis_and_the_stem_offset_off_it():
+    from bench.levels import attachment
+
+    # a copy of two mirror points at x = -1 and 1 hanging from a line of samples below it by a stem at
+    # x = s: intrinsic distances through the stem, |x - s| + the stem's length 1 + |s - z| along the line
+    def D(s):
+        pts = [-1.0, 1.0] + [float(z) for z in range(-5, 6)]
+        n = len(pts)
+        M = np.zeros((n, n))
+        for i in range(n):
+            for j in range(n):
+                if (i < 2) != (j < 2):  # copy to line: through the stem
+                    a, z = (pts[i], pts[j]) if i < 2 else (pts[j], pts[i])
+                    M[i, j] = abs(a - s) + 1.0 + abs(s - z)
+                else:
+                    M[i, j] = abs(pts[i] - pts[j])
+        return M
+
+    pairs, off = np.array([[0, 1]]), np.arange(2, 13)
+    assert attachment(D(0.0), pairs, off) == 0.0  # the stem on the axis: the mirror keeps every distance
+    # the stem at x = 0.5: the two ends are 1.5 and 0.5 from it, off by 1 from every sample of the line
+    assert attachment(D(0.5), pairs, off) == pytest.approx(1.0)
+
+
 def test_absent_data_is_skipped_and_other_sections_kept(quick, tmp_path):
     _, out = quick
     page_before = (out / "BENCHMARKS.md").read_text()
