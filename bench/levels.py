@@ -466,9 +466,10 @@ def run(ctx) -> dict:
 
 
 def _by_attachment(diag) -> str:
-    """Own maps made among copies attached on their axis and off it ("k/n at most 1.0 h, k/n above")."""
-    on = [d["own_map"] for d in diag if d.get("attachment", 0.0) <= ATTACHED]
-    off = [d["own_map"] for d in diag if d.get("attachment", 0.0) > ATTACHED]
+    """Own maps made among copies attached on their axis and off it ("k/n at most 1.0 h, k/n above");
+    copies with no attachment measured (none of their truth pairs) are in neither."""
+    on = [d["own_map"] for d in diag if "attachment" in d and d["attachment"] <= ATTACHED]
+    off = [d["own_map"] for d in diag if "attachment" in d and d["attachment"] > ATTACHED]
     return ", ".join(f"{_reached(v)} {what}" for v, what in ((on, f"at most {ATTACHED} h"), (off, "above")) if v)
 
 
