@@ -414,14 +414,14 @@ def _dense_on_grid(X, A, S, near, target, **kw):
 
     from intrinsym.outputs import dense_map
     from intrinsym.outputs.labels import ShapeLabels
-    from intrinsym.outputs.transfer import dense_frame
+    from intrinsym.outputs.transfer import POCKET, dense_frame
 
     src = np.flatnonzero(target >= 0)
     f = SelfMap(src, target[src], np.ones(len(src)), np.ones(len(src), bool), 0.0, 0.0, 0.0, 1.0)
     frame = dense_frame(X, near, X[S], A, np.arange(len(X)), len(X), start=S)
     labels = ShapeLabels("vertex", near, np.zeros((0, len(X)), np.int32), frame=frame)
     res = SimpleNamespace(samples=SimpleNamespace(positions=X[S], vertex=S))
-    return dense_map(res, labels, f, **kw), dense_map(res, labels, f, precise=False)
+    return dense_map(res, labels, f, **kw), dense_map(res, labels, f, precise=False, pocket=kw.get("pocket", POCKET))
 
 
 def test_a_dense_map_follows_the_exact_mirror_between_the_samples():
@@ -438,10 +438,11 @@ def test_a_dense_map_follows_the_exact_mirror_between_the_samples():
 def test_a_fitted_dense_map_reaches_what_the_cells_reach_and_keeps_out_a_seam():
     X, A, S, near, mirror, truth, step = _grid_with_mirrored_samples(seed=1)
     target = mirror.copy()
-    target[::7] = -1  # samples the map does not reach: their elements stay unmapped
+    target[::7] = -1  # samples the map does not reach: their elements stay unmapped (pockets not filled)
     bad = np.flatnonzero(target >= 0)[::11]
     target[bad] = target[bad[::-1]]  # a few images thrown far away (a seam of the map)
-    precise, cells = _dense_on_grid(X, A, S, near, target)
+    precise, cells = _dense_on_grid(X, A, S, near, target, pocket=0.0)
+    assert np.all(precise[np.isin(near, np.flatnonzero(target < 0))] == -1)
     np.testing.assert_array_equal(precise >= 0, cells >= 0)
     # an element of a thrown sample's cell stays near its own (wrong) image: the far images of its ring
     # are left out, the rest of the ring pulls it no farther than within the image's cells
@@ -451,6 +452,31 @@ def test_a_fitted_dense_map_reaches_what_the_cells_reach_and_keeps_out_a_seam():
     ok = (precise >= 0) & ~thrown
     err = np.linalg.norm(X[precise[ok]] - X[truth[ok]], axis=1) / step
     assert np.mean(err <= 1.0) >= 0.9 and np.median(err) == 0.0
+
+
+def test_a_dense_map_fills_a_pocket_of_unmapped_samples_by_the_mirror_and_leaves_a_larger_part_out():
+    X, A, S, near, mirror, truth, step = _grid_with_mirrored_samples(seed=3)
+    P = X[S]
+    target = mirror.copy()
+    # a pocket: the 4 samples nearest to a point inside the right half; a larger part: the top band
+    pocket = np.argsort(np.linalg.norm(P - [0.5, 0.45], axis=1))[:4]
+    band = np.flatnonzero(P[:, 1] > 0.8)
+    assert len(band) > 10
+    target[pocket] = -1
+    target[band] = -1
+    in_pocket, in_band = np.isin(near, pocket), np.isin(near, band)
+    unfilled, _ = _dense_on_grid(X, A, S, near, target, pocket=0.0)
+    assert np.all(unfilled[in_pocket | in_band] == -1)
+    # pockets of up to 10% of the samples: the 4 are one, the band is not
+    filled, cells = _dense_on_grid(X, A, S, near, target, pocket=0.1)
+    assert 4 < 0.1 * len(S) < len(band)
+    np.testing.assert_array_equal(filled >= 0, cells >= 0)
+    assert np.all(filled[in_band] == -1) and np.all(filled[in_pocket] >= 0)
+    # the pocket's elements go by the mirror fitted around it: exactly, on this exact mirror
+    err = np.linalg.norm(X[filled[in_pocket]] - X[truth[in_pocket]], axis=1) / step
+    assert np.median(err) == 0.0 and err.max() <= 1.5, err.max()
+    # and the rest as before
+    np.testing.assert_array_equal(filled[~in_pocket], unfilled[~in_pocket])
 
 
 def test_a_dense_map_is_the_same_on_one_thread_and_on_two():

@@ -15,6 +15,19 @@ the map) is left out, and a cell with fewer than ``MIN_RING`` usable images
 keeps f(s)'s element. Without this step the map on the elements is the
 samples' map quantised to their cells, up to about half a spacing off on
 each side; the samples' own map is unchanged.
+
+A map leaves out the samples it finds no image for with confidence; most are
+single samples among mapped ones, or a tip (of a leg, a handle, a nose)
+beyond its last confident row. A *pocket*, a connected set of unmapped
+samples (over the samples' first rings) of at most ``POCKET`` of the
+samples, is filled on the whole shape from around it, wave after wave: a
+pocket sample next to mapped ones goes by their local isometry (the fit
+above on its mapped first ring, images outside the second ring of its
+nearest neighbour's image left out) to the sample nearest the fitted image
+there; with fewer than ``MIN_RING`` of them, to that neighbour's image. A
+larger unmapped part (the rest of the shape beyond a limb's map, another
+copy) is not a pocket and stays unmapped. Only the dense maps are filled:
+the samples' map, its rows and scores are the detection's.
 """
 
 from __future__ import annotations
@@ -31,6 +44,9 @@ from ..errors import InputError
 MIN_RING = 3
 #: Most steps of the descent to the nearest element (each one element; a cell is a few elements across).
 MAX_STEPS = 64
+#: Largest pocket of unmapped samples a dense map fills from around it, as a share of the samples
+#: (docs/decisions.md: "Pockets"; 0 fills none).
+POCKET = 0.01
 
 
 @dataclass(frozen=True, eq=False)
@@ -183,6 +199,45 @@ def _orthogonal_fit(C, Q, M, V, U):
     return True
 
 
+@njit(cache=True, nogil=True, inline="always")
+def _scratch(ring_ptr, d):
+    """Work arrays of a ring's fit: ring members and images (a sample and its ring), centroids, matrices."""
+    most = 1
+    for s in range(len(ring_ptr) - 1):
+        most = max(most, ring_ptr[s + 1] - ring_ptr[s] + 1)
+    return (np.empty(most, np.int64), np.empty(most, np.int64), np.empty(d), np.empty(d), np.empty((d, d)),
+            np.empty((d, d)), np.empty((d, d)), np.empty((d, d)), np.empty((d, d)), np.empty(d))
+
+
+@njit(cache=True, nogil=True, inline="always")
+def _stamp_second_ring(ring_ptr, ring, r, stamp, key):
+    """stamp[x] <- key for r, its first ring and theirs."""
+    stamp[r] = key
+    for q in range(ring_ptr[r], ring_ptr[r + 1]):
+        a = ring[q]
+        stamp[a] = key
+        for q2 in range(ring_ptr[a], ring_ptr[a + 1]):
+            stamp[ring[q2]] = key
+
+
+@njit(cache=True, nogil=True, inline="always")
+def _ring_fit(P, src, t, m, cs, ct, C, Q, M, V, U):
+    """Kabsch's fit of P[src[:m]] onto P[t[:m]]: centroids cs, ct and the orthogonal Q (False: none)."""
+    d = P.shape[1]
+    for k in range(d):
+        cs[k] = 0.0
+        ct[k] = 0.0
+        for i in range(m):
+            cs[k] += P[src[i], k] / m
+            ct[k] += P[t[i], k] / m
+    for j in range(d):
+        for k in range(d):
+            C[j, k] = 0.0
+            for i in range(m):
+                C[j, k] += (P[t[i], j] - ct[j]) * (P[src[i], k] - cs[k])
+    return _orthogonal_fit(C, Q, M, V, U)
+
+
 @njit(cache=True, nogil=True)
 def _fitted(X, P, cell_ptr, cell, ring_ptr, ring, adj_ptr, adj, start, img, min_ring, max_steps, out, lo, hi):
     # cells lo..hi (sample s's elements: cell[cell_ptr[s]:cell_ptr[s + 1]]): the ring's orthogonal fit
@@ -191,29 +246,12 @@ def _fitted(X, P, cell_ptr, cell, ring_ptr, ring, adj_ptr, adj, start, img, min_
     # the same result on any number of threads)
     n, d = P.shape
     stamp = np.full(n, -1, np.int64)
-    most = 1
-    for s in range(n):
-        most = max(most, ring_ptr[s + 1] - ring_ptr[s] + 1)
-    t = np.empty(most, np.int64)
-    src = np.empty(most, np.int64)
-    cs = np.empty(d)
-    ct = np.empty(d)
-    C = np.empty((d, d))
-    Q = np.empty((d, d))
-    M = np.empty((d, d))
-    V = np.empty((d, d))
-    U = np.empty((d, d))
-    y = np.empty(d)
+    src, t, cs, ct, C, Q, M, V, U, y = _scratch(ring_ptr, d)
     for s0 in range(lo, hi):
         t0 = img[s0]
         if t0 < 0 or start[t0] < 0:
             continue
-        stamp[t0] = s0
-        for q in range(ring_ptr[t0], ring_ptr[t0 + 1]):
-            a = ring[q]
-            stamp[a] = s0
-            for q2 in range(ring_ptr[a], ring_ptr[a + 1]):
-                stamp[ring[q2]] = s0
+        _stamp_second_ring(ring_ptr, ring, t0, stamp, s0)
         m = 0
         for q in range(ring_ptr[s0] - 1, ring_ptr[s0 + 1]):
             s = s0 if q < ring_ptr[s0] else ring[q]
@@ -222,20 +260,7 @@ def _fitted(X, P, cell_ptr, cell, ring_ptr, ring, adj_ptr, adj, start, img, min_
                 src[m] = s
                 m += 1
         w = start[t0]
-        fit = m >= min_ring
-        if fit:
-            for k in range(d):
-                cs[k] = 0.0
-                ct[k] = 0.0
-                for i in range(m):
-                    cs[k] += P[src[i], k] / m
-                    ct[k] += P[t[i], k] / m
-            for j in range(d):
-                for k in range(d):
-                    C[j, k] = 0.0
-                    for i in range(m):
-                        C[j, k] += (P[t[i], j] - ct[j]) * (P[src[i], k] - cs[k])
-            fit = _orthogonal_fit(C, Q, M, V, U)
+        fit = m >= min_ring and _ring_fit(P, src, t, m, cs, ct, C, Q, M, V, U)
         if not fit:  # too few images, or collinear ones: the cell keeps f(s0)'s element
             for e in range(cell_ptr[s0], cell_ptr[s0 + 1]):
                 out[cell[e]] = w
@@ -266,6 +291,98 @@ def _fitted(X, P, cell_ptr, cell, ring_ptr, ring, adj_ptr, adj, start, img, min_
             out[v] = w
 
 
+def filled_image(image, frame: DenseFrame, pocket: float = POCKET) -> np.ndarray:
+    """The samples' ``image`` (-1: unmapped) with its pockets filled from around them (module text): the
+    unmapped samples in connected sets of at most ``pocket`` of the samples, over ``frame``'s rings."""
+    import scipy.sparse as sp
+    from scipy.sparse.csgraph import connected_components
+
+    img = np.array(image, np.int64)
+    n = len(img)
+    un = np.flatnonzero(img < 0)
+    most = int(pocket * n)
+    if most < 1 or len(un) == 0 or len(un) == n:
+        return img
+    R = sp.csr_matrix((np.ones(len(frame.ring)), frame.ring, frame.ring_ptr), shape=(n, n))
+    _, label = connected_components(R[un][:, un], directed=False)
+    todo = np.zeros(n, bool)
+    todo[un[np.bincount(label)[label] <= most]] = True
+    if todo.any():
+        _fill_pockets(frame.samples, frame.ring_ptr, frame.ring, img, todo, MIN_RING)
+    return img
+
+
+@njit(cache=True, nogil=True)
+def _fill_pockets(P, ring_ptr, ring, img, todo, min_ring):
+    # waves: each sample of ``todo`` with a mapped first-ring neighbour goes by the orthogonal fit of its
+    # mapped ring (those whose images lie within the second ring of its nearest one's image r) to the
+    # sample nearest to the fitted image among r's second ring; every wave reads the images as they were
+    # at its start (the result does not depend on the order of the samples)
+    n, d = P.shape
+    stamp = np.full(n, -1, np.int64)
+    new = np.full(n, -1, np.int64)
+    src, t, cs, ct, C, Q, M, V, U, y = _scratch(ring_ptr, d)
+    key = 0
+    while True:
+        for s in range(n):
+            if not todo[s]:
+                continue
+            near = -1
+            best = np.inf
+            for q in range(ring_ptr[s], ring_ptr[s + 1]):
+                a = ring[q]
+                if img[a] >= 0:
+                    dd = 0.0
+                    for k in range(d):
+                        dd += (P[a, k] - P[s, k]) ** 2
+                    if dd < best:
+                        best = dd
+                        near = a
+            if near < 0:
+                continue
+            r = img[near]
+            key += 1
+            _stamp_second_ring(ring_ptr, ring, r, stamp, key)
+            m = 0
+            for q in range(ring_ptr[s], ring_ptr[s + 1]):
+                a = ring[q]
+                if img[a] >= 0 and stamp[img[a]] == key:
+                    src[m] = a
+                    t[m] = img[a]
+                    m += 1
+            for k in range(d):
+                y[k] = P[r, k]
+            if m >= min_ring:
+                if _ring_fit(P, src, t, m, cs, ct, C, Q, M, V, U):
+                    for j in range(d):
+                        acc = ct[j]
+                        for k in range(d):
+                            acc += Q[j, k] * (P[s, k] - cs[k])
+                        y[j] = acc
+            pick = r
+            best = np.inf
+            for q in range(ring_ptr[r] - 1, ring_ptr[r + 1]):
+                a = r if q < ring_ptr[r] else ring[q]
+                for q2 in range(ring_ptr[a] - 1, ring_ptr[a + 1]):
+                    b = a if q2 < ring_ptr[a] else ring[q2]
+                    dd = 0.0
+                    for k in range(d):
+                        dd += (P[b, k] - y[k]) ** 2
+                    if dd < best:
+                        best = dd
+                        pick = b
+            new[s] = pick
+        made = 0
+        for s in range(n):
+            if new[s] >= 0:
+                img[s] = new[s]
+                todo[s] = False
+                new[s] = -1
+                made += 1
+        if made == 0:
+            return
+
+
 def _sample_elements(result, labels) -> np.ndarray:
     """The element of each sample: its nearest vertex (meshes) or the pixel holding it (regions)."""
     if labels.element == "vertex":
@@ -277,16 +394,19 @@ def _sample_elements(result, labels) -> np.ndarray:
     return r * cols + c
 
 
-def dense_map(result, labels, selfmap, *, precise: bool = True) -> np.ndarray:
+def dense_map(result, labels, selfmap, *, precise: bool = True, pocket: float = POCKET) -> np.ndarray:
     """(E,) int64: each element's image under ``selfmap`` (an element index), -1 where the map does not reach.
 
     ``precise`` (and ``labels`` built by :func:`~intrinsym.outputs.labels.shape_labels`, which holds the
     elements' frame): the image by the map's local isometry fitted on the first ring of samples around
     the element's nearest one (module text); otherwise the element of its nearest sample's image. Both
-    reach the same elements.
+    reach the same elements. With the frame, the map's pockets of unmapped samples (at most ``pocket`` of
+    the samples each; 0: none) are filled first (:func:`filled_image`).
     """
     image = selfmap.image(len(result.samples.positions))
     frame = getattr(labels, "frame", None)
+    if frame is not None and pocket > 0:
+        image = filled_image(image, frame, pocket)
     if precise and frame is not None:
         out = np.full(len(frame.near), -1, np.int64)
         in_blocks(_fitted, len(frame.samples), frame.positions, frame.samples, frame.cell_ptr, frame.cell,
