@@ -257,12 +257,16 @@ def test_bad_transfer(figure, values, symmetry, kw, pattern):
 
 
 def test_maps_survive_the_result_files(figure, tmp_path):
+    from intrinsym.outputs import shape_labels
+    from intrinsym.outputs.transfer import filled_image
+
     shape, res = figure
     write_result(res, tmp_path / "r", shape=shape)
     doc = json.loads((tmp_path / "r" / "result.json").read_text())
     back = read_result(tmp_path / "r")
     z = np.load(tmp_path / "r" / "result.npz")
     keys = [tuple(k) for k in z["dense_map_keys"]]
+    frame = shape_labels(shape, res).frame
     for k, (sc, sc2) in enumerate(zip(res.scales, back.scales)):
         for j, (s, s2) in enumerate(zip(sc.symmetries, sc2.symmetries)):
             js = doc["scales"][k]["symmetries"][j]
@@ -276,9 +280,12 @@ def test_maps_survive_the_result_files(figure, tmp_path):
                 dense = z["dense_maps"][keys.index((k, j, m))]
                 near = z["pixel_nearest_sample"]
                 img = f.image(len(res.samples))
-                # a pixel goes where its nearest sample goes
-                hit = (near >= 0) & (img[np.maximum(near, 0)] >= 0)
+                filled = filled_image(img, frame)
+                assert np.all(filled[img >= 0] == img[img >= 0])
+                # a pixel goes where its nearest sample goes, and where that one lies in a pocket of the map
+                hit = (near >= 0) & (filled[np.maximum(near, 0)] >= 0)
                 assert ((dense >= 0) == hit).all()
+                assert np.all(dense[(near >= 0) & (img[np.maximum(near, 0)] >= 0)] >= 0)
     assert len(keys) == sum(len(s.maps) for sc in res.scales for s in sc.symmetries)
     # the compact result's hierarchy and the raw scales come back too
     assert [(s.raw, s.parent) for sc in back.scales for s in sc.symmetries] == \
