@@ -265,7 +265,6 @@ def _scene_3d_errors(geo, maps, points, mates_within, mates_other, unit):
 
 def scenes_3d(ctx, detect):
     from intrinsym import load_shape
-    from intrinsym.evaluation import symmetric_feature_pairs  # noqa: F401  (the orbits' reading)
     from intrinsym.shapes.compose import mesh_copies_on_base
 
     from .features import feature_vertices, orbits
@@ -368,7 +367,8 @@ def render(res: dict, ctx, figures) -> str:
             exact = [r["mirror"][t0]["single"] for r in rs if r.get("mirror") and r["mirror_residual"] <= EXACT]
             rows.append([cls, len(rs), f2(ours), f2(np.mean(base)) if base else "-",
                          f2(np.mean(exact)) if len(exact) == len(rs) else "-",
-                         ("yes" if ours >= np.mean(base) else "no") if base else "-"])
+                         # (a tie is a tie: means of k/n shares differ in the last bit, 0.667 vs 0.667)
+                         ("yes" if ours >= np.mean(base) - 1e-9 else "no") if base else "-"])
         out += [f"Per class, at {t0} (mean over the class's meshes); *ceiling*: the plane mirror's share where "
                 f"every mesh of the class is mirror symmetric vertex for vertex (residual <= {EXACT} sqrt(area)), "
                 "the most a mirror map can score against these feature points:", "",
