@@ -416,7 +416,7 @@ def _grid_with_mirrored_samples(seed=0, step=0.025, coarse=6):
     return X, A, S, near, mirror, idx(-C.ravel(), R.ravel()), step
 
 
-def _dense_on_grid(X, A, S, near, target, **kw):
+def _dense_on_grid(X, A, S, near, target, pocket=None, **kw):
     from types import SimpleNamespace
 
     from intrinsym.outputs import dense_map
@@ -428,7 +428,8 @@ def _dense_on_grid(X, A, S, near, target, **kw):
     frame = dense_frame(X, near, X[S], A, np.arange(len(X)), len(X), start=S)
     labels = ShapeLabels("vertex", near, np.zeros((0, len(X)), np.int32), frame=frame)
     res = SimpleNamespace(samples=SimpleNamespace(positions=X[S], vertex=S))
-    return dense_map(res, labels, f, **kw), dense_map(res, labels, f, precise=False, pocket=kw.get("pocket", POCKET))
+    pocket = POCKET if pocket is None else pocket
+    return dense_map(res, labels, f, pocket=pocket, **kw), dense_map(res, labels, f, precise=False, pocket=pocket)
 
 
 def test_a_dense_map_follows_the_exact_mirror_between_the_samples():

@@ -210,6 +210,15 @@ def _scratch(ring_ptr, d):
 
 
 @njit(cache=True, nogil=True, inline="always")
+def _sq(X, a, y):
+    """|X[a] - y|^2."""
+    c = 0.0
+    for k in range(X.shape[1]):
+        c += (X[a, k] - y[k]) ** 2
+    return c
+
+
+@njit(cache=True, nogil=True, inline="always")
 def _stamp_second_ring(ring_ptr, ring, r, stamp, key):
     """stamp[x] <- key for r, its first ring and theirs."""
     stamp[r] = key
@@ -272,16 +281,12 @@ def _fitted(X, P, cell_ptr, cell, ring_ptr, ring, adj_ptr, adj, start, img, min_
                 for k in range(d):
                     acc += Q[j, k] * (X[v, k] - cs[k])
                 y[j] = acc
-            c = 0.0
-            for k in range(d):
-                c += (X[w, k] - y[k]) ** 2
+            c = _sq(X, w, y)
             for _ in range(max_steps):
                 arg = -1
                 for q in range(adj_ptr[w], adj_ptr[w + 1]):
                     u2 = adj[q]
-                    cu = 0.0
-                    for k in range(d):
-                        cu += (X[u2, k] - y[k]) ** 2
+                    cu = _sq(X, u2, y)
                     if cu < c:
                         c = cu
                         arg = u2
@@ -332,9 +337,7 @@ def _fill_pockets(P, ring_ptr, ring, img, todo, min_ring):
             for q in range(ring_ptr[s], ring_ptr[s + 1]):
                 a = ring[q]
                 if img[a] >= 0:
-                    dd = 0.0
-                    for k in range(d):
-                        dd += (P[a, k] - P[s, k]) ** 2
+                    dd = _sq(P, a, P[s])
                     if dd < best:
                         best = dd
                         near = a
@@ -365,9 +368,7 @@ def _fill_pockets(P, ring_ptr, ring, img, todo, min_ring):
                 a = r if q < ring_ptr[r] else ring[q]
                 for q2 in range(ring_ptr[a] - 1, ring_ptr[a + 1]):
                     b = a if q2 < ring_ptr[a] else ring[q2]
-                    dd = 0.0
-                    for k in range(d):
-                        dd += (P[b, k] - y[k]) ** 2
+                    dd = _sq(P, b, y)
                     if dd < best:
                         best = dd
                         pick = b
