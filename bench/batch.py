@@ -58,7 +58,11 @@ def _timed(cmd, env) -> tuple[float, subprocess.CompletedProcess]:
 
 
 def _loop(files, samples, env) -> dict:
-    out = Path(tempfile.mkdtemp(prefix="intrinsym-loop-"))
+    with tempfile.TemporaryDirectory(prefix="intrinsym-loop-") as tmp:
+        return _loop_in(Path(tmp), files, samples, env)
+
+
+def _loop_in(out, files, samples, env) -> dict:
     wall, ok, stages = 0.0, 0, []
     for k, f in enumerate(files):
         w, proc = _timed([sys.executable, "-m", "intrinsym", "detect", str(f), "--out", str(out / str(k)), "-n",
@@ -71,7 +75,11 @@ def _loop(files, samples, env) -> dict:
 
 
 def _batch(files, samples, workers, env) -> dict:
-    out = Path(tempfile.mkdtemp(prefix="intrinsym-batch-")) / "b"
+    with tempfile.TemporaryDirectory(prefix="intrinsym-batch-") as tmp:
+        return _batch_in(Path(tmp) / "b", files, samples, workers, env)
+
+
+def _batch_in(out, files, samples, workers, env) -> dict:
     wall, proc = _timed([sys.executable, "-m", "intrinsym", "batch", *map(str, files), "--out", str(out), "-n",
                          str(samples), "--no-cache", "--largest-blob", "--workers", str(workers), "--dashboard",
                          "none", "-q"], env)
@@ -153,7 +161,8 @@ def run(ctx) -> dict:
     meshes = [ctx.path(m) for m in ctx.pick(MESHES, MESHES[:3]) if ctx.has(m)]
     if meshes:
         sets.append(("meshes, 3,000 samples", meshes, ctx.pick(3000, 300)))
-    for title, files, samples in sets:
+    # --quick: one collection (the same code for both; each batch run starts a cluster, ~10 s)
+    for title, files, samples in ctx.pick(sets, sets[:1]):
         progress(f"batch: {title}, loop of {len(files)} processes")
         got = {"shapes": len(files), "samples": samples, "loop": _loop(files, samples, env)}
         for workers in (1, 2):

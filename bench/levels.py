@@ -253,8 +253,8 @@ def repeats(D, res, iou_min: float = 0.8, agree: float = 0.5) -> int:
     return count
 
 
-def variants(shape, res, D=None) -> dict:
-    """The compact scales again from the same raw scales with each of FRAGILE scaled by each of FACTORS."""
+def variants(shape, res, D=None, fragile=FRAGILE, factors=FACTORS) -> dict:
+    """The compact scales again from the same raw scales with each of ``fragile`` scaled by each of ``factors``."""
     from intrinsym.symmetries.stage import reported_scales
 
     D = _distances(shape, res) if D is None else D
@@ -272,8 +272,8 @@ def variants(shape, res, D=None) -> dict:
     assert [[s.samples.tolist() for s in sc.symmetries] for sc in same] == \
         [[s.samples.tolist() for s in sc.symmetries] for sc in res.scales]
     out = {}
-    for name in FRAGILE:
-        for f in FACTORS:
+    for name in fragile:
+        for f in factors:
             q = {k: p[k] for k in FRAGILE}
             q[name] = min(q[name] * f, 1.0) if name == "repeat_iou" else max(q[name] * f, 1.0) \
                 if name == "level_ratio" else q[name] * f
@@ -389,10 +389,11 @@ def _ballet_2d(ctx, name, seed):
     return region, res, lab, diagnosis(res, *_dancer_pairs(res, arms, lab), lab, region)
 
 
-def _row(scene, kind, seed, shape, res, lab, n, diag):
+def _row(scene, kind, seed, shape, res, lab, n, diag, fragile):
     g, obj = level_scores(res.scales, lab, n)
     rg, robj = level_scores(res.raw_scales, lab, n)
-    var = {k: dict(zip(("group", "objects"), level_scores(v, lab, n))) for k, v in variants(shape, res).items()}
+    var = {k: dict(zip(("group", "objects"), level_scores(v, lab, n)))
+           for k, v in variants(shape, res, None, *fragile).items()}
     return {"scene": scene, "kind": kind, "seed": seed, "group": g, "objects": obj, "raw_group": rg, "variants": var,
             "raw_objects": robj, "scales": len(res.scales), "raw_scales": len(res.raw_scales),
             "symmetries": sum(len(sc.symmetries) for sc in res.scales),
@@ -406,13 +407,15 @@ def run(ctx) -> dict:
     from intrinsym.shapes.compose import mesh_copies_on_base
 
     rows, figures = [], []
+    # --quick: one default at one factor (the compactions again are half of the section's quick time)
+    fragile = ctx.pick((FRAGILE, FACTORS), (FRAGILE[:1], FACTORS[:1]))
     for name in ctx.pick(FAMILY, ["beetle-2"]):
         if not ctx.has(f"2d/mpeg7/{name}.gif"):
             continue
         for seed in ctx.pick(SEEDS, SEEDS[:1]):
             progress(f"levels: 2D Family {name}, seed {seed}")
             region, res, lab, diag = _family(ctx, name, seed)
-            rows.append(_row(f"2D Family, 3 x {name}", "2D Family", seed, region, res, lab, 3, diag))
+            rows.append(_row(f"2D Family, 3 x {name}", "2D Family", seed, region, res, lab, 3, diag, fragile))
             if not figures and _render_installed():
                 figures.append({"shape": f"2D Family, 3 x {name}, seed {seed}",
                                 **overview(ctx, region, res, "family")})
@@ -421,7 +424,7 @@ def run(ctx) -> dict:
             progress(f"levels: 2D Ballet {name}, seed {seed}")
             region, res, lab, diag = _ballet_2d(ctx, name, seed)
             rows.append(_row(f"2D Ballet, poses {name}", "2D Ballet", seed, region, res, lab, len(POSES[name]),
-                             diag))
+                             diag, fragile))
             if len(figures) == 1 and _render_installed():
                 figures.append({"shape": f"2D Ballet, poses {name}, seed {seed}",
                                 **overview(ctx, region, res, "ballet")})
@@ -441,7 +444,7 @@ def run(ctx) -> dict:
             diag = diagnosis(res, *_feature_pairs_3d(ctx, res, mesh, face_labels, cls, len(meshes),
                                                      len(meshes[0].vertices), attach), lab, mesh) if truth else []
             rows.append(_row(f"{title}, {cls} poses {', '.join(map(str, poses))}", title, seed, mesh, res, lab,
-                             len(meshes), diag))
+                             len(meshes), diag, fragile))
     single = []
     drawn = ctx.pick(FIGURES, []) if _render_installed() else []
     for rel in ctx.pick(list(dict.fromkeys(SINGLE + FIGURES)), ["3d/psb_shrec07/1.off"]):
@@ -460,9 +463,9 @@ def run(ctx) -> dict:
                        "symmetries": sum(len(sc.symmetries) for sc in res.scales),
                        "raw_symmetries": sum(not s.void for sc in res.raw_scales for s in sc.symmetries),
                        "compact_s": res.timings.get("compact", 0.0), "repeats": repeats(D, res),
-                       "variants": {k: len(v) for k, v in variants(mesh, res, D).items()}})
+                       "variants": {k: len(v) for k, v in variants(mesh, res, D, *fragile).items()}})
     return {"rows": rows, "single": single, "figures": figures, "tuning": TUNING, "goal": GOAL,
-            "fragile": FRAGILE, "factors": FACTORS}
+            "fragile": fragile[0], "factors": fragile[1]}
 
 
 def _by_attachment(diag) -> str:

@@ -209,7 +209,7 @@ def scenes_2d(ctx, detect):
     from intrinsym.shapes.generate import figure_index, figures_on_base
 
     rows = []
-    for k in (2, 3):
+    for k in ctx.pick((2, 3), (2,)):
         shape = figures_on_base(k)
         for seed in ctx.pick(SCENE_SEEDS, SCENE_SEEDS[:1]):
             progress(f"maps: 2D scene, {k} figures, seed {seed}")

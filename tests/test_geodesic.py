@@ -93,28 +93,35 @@ def test_sphere_great_circles(method, tol):
     assert err.mean() <= 0.005, (method, err.mean())
 
 
-def test_fmm_keeps_the_other_direction_where_a_front_meets_itself():
+def test_fmm_keeps_the_other_direction_where_a_front_meets_itself(monkeypatch):
     # a 40K-vertex sphere, 1,000 samples: where the front from x closes around the antipode of x, the
     # point-source update combines both sides into one nearer virtual source, and some rows come out
     # short by 3% of L_X; the row from the other end is right there, and the matrix takes it
-    from intrinsym.distances.geodesic3d import GeodesicSolver
+    import intrinsym.distances as dist
 
     V, F = icosphere(6)
     m = Mesh.from_arrays(V, F)
     s = sample_shape(m, 1000, rng=0)
     P = s.positions / np.linalg.norm(s.positions, axis=1, keepdims=True)
     E = np.arccos(np.clip(P @ P.T, -1, 1))
-    with GeodesicSolver(m, s, "fmm") as g:
-        R = g.rows(np.arange(len(P)))
+    seen, real = [], dist._compute  # the rows the matrix is made of, as fast marching gave them (marched once)
+
+    def rows(solver, *args):
+        seen.append((real(solver, *args), solver.cut_gap))
+        return seen[-1][0]
+
+    monkeypatch.setattr(dist, "_compute", rows)
+    D = intrinsic_distances(m, s, method="fmm", cache=False).matrix
+    (R, cut_gap), = seen
+    R = np.array(R)
     np.fill_diagonal(R, 0.0)
     L = np.pi
     assert ((R - E) / L).min() < -0.025  # one direction short at the cut locus
     assert ((0.5 * (R + R.T) - E) / L).min() < -0.015  # and their mean still too short
-    D = intrinsic_distances(m, s, method="fmm", cache=False).matrix
     err = np.abs(D - E) / L
     assert err.max() <= 0.015 and err.mean() <= 0.005, (err.max(), err.mean())
     # only the cut locus changes: elsewhere the matrix is the mean of both directions
-    near = np.abs(R - R.T) <= g.cut_gap
+    near = np.abs(R - R.T) <= cut_gap
     np.testing.assert_allclose(D[near], 0.5 * (R + R.T)[near], rtol=0, atol=1e-12)
 
 
