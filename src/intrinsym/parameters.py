@@ -209,6 +209,9 @@ PARAMETERS = (
               "this many h that best keeps their distances to the anchors (0: off)",
               check=NON_NEGATIVE),
     Parameter("map_refine_anchors", 128, "maps", "anchors of that refinement", check=COUNT),
+    Parameter("map_zoomout", 0, "maps", "an option under measurement: maps of the whole shape are also tried "
+              "by ZoomOut to this many functions of the samples' heat-kernel basis before that refinement, "
+              "and kept when they keep distances as well (0: off)", check=COUNT_OR_ZERO),
     # the compact result (beyond the paper)
     Parameter("compact", True, "compact", "report every level once, from the maps (False: the raw scales, as "
               "the paper)", check=SWITCH),

@@ -89,6 +89,17 @@ def refine_map(D: np.ndarray, f: SelfMap, *, radius: float, nbr: np.ndarray, n_a
         tgt = new
     if np.array_equal(tgt, f.target):
         return f
+    return rescored(D, f, tgt, eps=eps, tol=tol, L=L, confidence_anchors=confidence_anchors)
+
+
+def rescored(D: np.ndarray, f: SelfMap, target: np.ndarray, *, eps: float, tol: float, L: float,
+             confidence_anchors: int = 32) -> SelfMap:
+    """``f`` with new ``target`` images and its confidence and scores measured again (the same sources;
+    a correspondence stays voted only where its image did not move)."""
+    src = np.ascontiguousarray(f.source, np.int64)
+    tgt = np.ascontiguousarray(target, np.int64)
+    where = np.full(len(D), -1, np.int64)
+    where[src] = np.arange(len(src))
     A = np.ascontiguousarray(spread(D, src, confidence_anchors))
     B = np.ascontiguousarray(tgt[where[A]])
     conf = _agreement(D, src, tgt, A, B, eps, tol) / len(A)
@@ -98,16 +109,36 @@ def refine_map(D: np.ndarray, f: SelfMap, *, radius: float, nbr: np.ndarray, n_a
 
 
 def refine_scales(D: np.ndarray, scales, *, radius: float, n_anchors: int, eps: float, tol: float, L: float,
-                  confidence_anchors: int = 32):
-    """The scales with every symmetry's maps refined (:func:`refine_map`)."""
+                  confidence_anchors: int = 32, zoomout: int = 0, h: float = 0.0):
+    """The scales with every symmetry's maps refined (:func:`refine_map`); with ``zoomout`` > 0 the maps
+    of the whole shape are also tried zoomed out to that many basis functions first
+    (:func:`~.zoomout.zoomed_map`; ``h``: the sample spacing, for the basis)."""
     if radius <= 0 or not any(sym.maps for sc in scales for sym in sc.symmetries):
         return tuple(scales)
     nbr = candidates(D, radius)
+
+    def refine(f):
+        return refine_map(D, f, radius=radius, nbr=nbr, n_anchors=n_anchors, eps=eps, tol=tol, L=L,
+                          confidence_anchors=confidence_anchors)
+
+    basis = None
+    if zoomout > 0:
+        from . import zoomout as spectral
+
+        if any(len(f.source) >= spectral.MIN_SHARE * len(D) for sc in scales for sym in sc.symmetries
+               for f in sym.maps):
+            basis = spectral.heat_basis(D, zoomout, spectral.WIDTH * h)
+
+    def one(f):
+        if basis is None:
+            return refine(f)
+        return spectral.zoomed_map(D, f, refine(f), basis, refine, k1=zoomout, L=L,
+                                   rescore=lambda m: rescored(D, m, m.target, eps=eps, tol=tol, L=L,
+                                                              confidence_anchors=confidence_anchors))
+
     out = []
     for sc in scales:
-        syms = tuple(replace(sym, maps=tuple(refine_map(D, f, radius=radius, nbr=nbr, n_anchors=n_anchors, eps=eps,
-                                                         tol=tol, L=L, confidence_anchors=confidence_anchors)
-                                              for f in sym.maps)) if sym.maps else sym
+        syms = tuple(replace(sym, maps=tuple(one(f) for f in sym.maps)) if sym.maps else sym
                      for sym in sc.symmetries)
         out.append(replace(sc, symmetries=syms))
     return tuple(out)

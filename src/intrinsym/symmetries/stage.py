@@ -92,7 +92,8 @@ def reported_scales(D, raw, p, *, h: float, timings: dict | None = None, within=
         # the reported maps only: the compaction chose them on the maps as found (raw_scales keep those)
         t = time.perf_counter()
         scales = refine_scales(D, scales, radius=p["map_refine_radius"] * h, n_anchors=p["map_refine_anchors"],
-                               eps=p["eps_d"], tol=p["tol"] * h, L=float(D.max()), confidence_anchors=p["map_anchors"])
+                               eps=p["eps_d"], tol=p["tol"] * h, L=float(D.max()), confidence_anchors=p["map_anchors"],
+                               zoomout=p.get("map_zoomout", 0), h=h)
         if p["compact"]:
             from .compact import merge_repeats
 
