@@ -123,18 +123,17 @@ def refine_scales(D: np.ndarray, scales, *, radius: float, n_anchors: int, eps: 
 
     basis = None
     if zoomout > 0:
-        from . import zoomout as spectral
+        from .zoomout import MIN_SHARE, WIDTH, heat_basis, zoomed_map
 
-        if any(len(f.source) >= spectral.MIN_SHARE * len(D) for sc in scales for sym in sc.symmetries
-               for f in sym.maps):
-            basis = spectral.heat_basis(D, zoomout, spectral.WIDTH * h)
+        if any(len(f.source) >= MIN_SHARE * len(D) for sc in scales for sym in sc.symmetries for f in sym.maps):
+            basis = heat_basis(D, zoomout, WIDTH * h)
 
     def one(f):
         if basis is None:
             return refine(f)
-        return spectral.zoomed_map(D, f, refine(f), basis, refine, k1=zoomout, L=L,
-                                   rescore=lambda m: rescored(D, m, m.target, eps=eps, tol=tol, L=L,
-                                                              confidence_anchors=confidence_anchors))
+        return zoomed_map(D, f, refine(f), basis, refine, k1=zoomout, L=L,
+                          rescore=lambda m: rescored(D, m, m.target, eps=eps, tol=tol, L=L,
+                                                     confidence_anchors=confidence_anchors))
 
     out = []
     for sc in scales:

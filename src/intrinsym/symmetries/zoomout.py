@@ -94,13 +94,11 @@ def zoomed_map(D: np.ndarray, f: SelfMap, refined: SelfMap, basis: np.ndarray, r
                rescore) -> SelfMap:
     """``refined`` (``f`` refined as usual), or ``f`` zoomed and refined by ``refine`` when that keeps
     distances at most ``SLACK`` times as badly (mean distortion over the same spread sources).
-    ``rescore``: the map with its confidence and scores measured for its images (where ``refine``
-    leaves the zoomed images as they are, it leaves ``f``'s scores too)."""
+    ``rescore``: the map with its confidence and scores measured for its images (``refine`` keeps a
+    map's scores where it moves nothing)."""
     if len(f.source) < MIN_SHARE * len(D):
         return refined
     images = zoomout(basis, f.source, f.target, k1=k1)
     # a correspondence stays voted only where ZoomOut left its voted image
-    zoomed = refine(replace(f, target=images, voted=f.voted & (images == f.target)))
-    if zoomed.target is images or np.array_equal(zoomed.target, images):
-        zoomed = rescore(zoomed)
+    zoomed = refine(rescore(replace(f, target=images, voted=f.voted & (images == f.target))))
     return zoomed if zoomed.distortion_mean <= SLACK * refined.distortion_mean else refined
