@@ -42,6 +42,7 @@ SECTIONS = [
     ("noise", "Vertex noise"),
     ("preprocessing", "Pre-processing of meshes: repair, fusing, voxelising"),
     ("maps", "Self-maps against ground truth, beside a functional-map baseline"),
+    ("poses", "Self-maps on poses no choice was made on"),
     ("levels", "Every level of symmetry: the compact result on held-out scenes"),
     ("boundaries", "Crisp domains: the segmentation enhancement against human cuts"),
     ("segmentation", "Symmetry-driven hierarchical segmentation on the Princeton benchmark"),

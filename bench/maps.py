@@ -80,14 +80,15 @@ def _shares(acc):
             for t, v in acc["thresholds"].items()}
 
 
-def features(ctx, detect):
+def features(ctx, detect, which=None):
+    """Feature-orbit rows of the meshes ``which`` yields (``bench.features.cases``' tuples; default those)."""
     from intrinsym import load_shape
 
     from .features import cases, feature_vertices, orbits
     from .mapscore import MeshGeodesics, feature_orbit_accuracy, plane_mirror
 
     rows = []
-    for name, cls, path, pid, sym in cases(ctx):
+    for name, cls, path, pid, sym in (cases(ctx) if which is None else which):
         if not (path.exists() and pid.exists() and sym.exists()):
             continue
         progress(f"maps: {name}")
@@ -110,6 +111,9 @@ def features(ctx, detect):
                      "mirror_residual": fit["residual_mean"],
                      "best_map": list(keys[best][:3]) if best >= 0 else None,
                      "best_map_samples": int(len(keys[best][3].source)) if best >= 0 else 0,
+                     "best_map_reach": float(keys[best][3].reach) if best >= 0 else 0.0,
+                     "best_map_distortion": [float(keys[best][3].distortion_mean),
+                                             float(keys[best][3].distortion_p90)] if best >= 0 else None,
                      "t_maps": res.timings.get("maps", float("nan")), "t_after_distances":
                          res.timings["total"] - res.timings["distances"], "t_baseline": t_base})
     return rows
@@ -333,58 +337,65 @@ def _pct(x):
     return "-" if x is None or x != x else f"{100 * x:.1f}%"
 
 
+def feature_tables(feats: list, seed: int, t0: str, t1: str) -> list:
+    """The feature-orbit table, the per-class table and their summary lines (markdown lines)."""
+    out = []
+    if not feats:
+        return out
+    body = []
+    for r in feats:
+        o, b = r["ours"], r["baseline"]
+        mi = r.get("mirror")
+        body.append([r["mesh"], r["class"], r["points"], r["maps"], f2(o[t0]["single"]), f2(o[t0]["best_of"]),
+                     f2(b[t0]["single"]) if b else "-", f2(o[t0]["identity"]),
+                     f2(mi[t0]["single"]) if mi else "-", _residual(r), f2(o[t1]["single"]),
+                     f2(b[t1]["single"]) if b else "-", f2(o[t1]["identity"]),
+                     "-" if r["best_map"] is None else "{}/{}/{}".format(*r["best_map"]),
+                     f"{r['t_maps']:.1f}", f"{r['t_after_distances']:.1f}"])
+    out += [f"Feature orbits: share of feature points sent within t sqrt(area) of a symmetric mate (seed "
+            f"{seed}, 3,000 samples, defaults).", "",
+            table(["mesh", "class", "points", "maps", f"single best map, {t0}", f"best of, {t0}",
+                   f"baseline, {t0}", f"identity, {t0}", f"plane mirror, {t0}",
+                   "its residual (sqrt(area))", f"single best, {t1}", f"baseline, {t1}",
+                   f"identity, {t1}", "best map (scale/symmetry/map)", "maps stage (s)",
+                   "stages after the distances (s)"], body), ""]
+    by_class: dict = {}
+    for r in feats:
+        by_class.setdefault(r["class"], []).append(r)
+    rows = []
+    for cls, rs in by_class.items():
+        ours = np.mean([r["ours"][t0]["single"] for r in rs])
+        base = [r["baseline"][t0]["single"] for r in rs if r["baseline"]]
+        exact = [r["mirror"][t0]["single"] for r in rs if r.get("mirror") and r["mirror_residual"] <= EXACT]
+        rows.append([cls, len(rs), f2(ours), f2(np.mean(base)) if base else "-",
+                     f2(np.mean(exact)) if len(exact) == len(rs) else "-",
+                     # (a tie is a tie: means of k/n shares differ in the last bit, 0.667 vs 0.667)
+                     ("yes" if ours >= np.mean(base) - 1e-9 else "no") if base else "-"])
+    out += [f"Per class, at {t0} (mean over the class's meshes); *ceiling*: the plane mirror's share where "
+            f"every mesh of the class is mirror symmetric vertex for vertex (residual <= {EXACT} sqrt(area)), "
+            "the most a mirror map can score against these feature points:", "",
+            table(["class", "meshes", "ours (single best map)", "baseline", "ceiling", "ours >= baseline"],
+                  rows), ""]
+    after = [r["t_after_distances"] for r in feats if r["points"] and r.get("t_after_distances")]
+    big = [r["t_after_distances"] for r in feats if r["mesh"].startswith(("tosca", "scape"))]
+    out += [f"- Ours >= the baseline in {sum(r[-1] == 'yes' for r in rows)} of {len(rows)} classes at {t0}; "
+            f"mean single best map {np.mean([r['ours'][t0]['single'] for r in feats]):.2f} against "
+            + (f"{np.mean([r['baseline'][t0]['single'] for r in feats if r['baseline']]):.2f}"
+               if any(r["baseline"] for r in feats) else "-") + " for the baseline.",
+            "- Times: stage times here are as this section's runs went (the baseline in the same process, "
+            "the machine not always idle); the speed section is where the detector's are measured.",
+            f"- Stages after the distances (this run, 3,000 samples or one per vertex, maps included): "
+            f"{min(after):.1f}-{max(after):.1f} s; on the TOSCA and SCAPE meshes {min(big):.1f}-{max(big):.1f} s"
+            if after and big else "", ""]
+    return out
+
+
 def render(res: dict, ctx, figures) -> str:
     t0, t1 = (str(t) for t in res["thresholds"])
     base = res.get("baseline", {})
     out = [f"Baseline: {'pyFM, options ' + str(base.get('options')) if base.get('available') else 'absent (pip install intrinsym[baseline])'}."
            , ""]
-    feats = res["features"]
-    if feats:
-        body = []
-        for r in feats:
-            o, b = r["ours"], r["baseline"]
-            mi = r.get("mirror")
-            body.append([r["mesh"], r["class"], r["points"], r["maps"], f2(o[t0]["single"]), f2(o[t0]["best_of"]),
-                         f2(b[t0]["single"]) if b else "-", f2(o[t0]["identity"]),
-                         f2(mi[t0]["single"]) if mi else "-", _residual(r), f2(o[t1]["single"]),
-                         f2(b[t1]["single"]) if b else "-", f2(o[t1]["identity"]),
-                         "-" if r["best_map"] is None else "{}/{}/{}".format(*r["best_map"]),
-                         f"{r['t_maps']:.1f}", f"{r['t_after_distances']:.1f}"])
-        out += [f"Feature orbits: share of feature points sent within t sqrt(area) of a symmetric mate (seed "
-                f"{res['seed']}, 3,000 samples, defaults).", "",
-                table(["mesh", "class", "points", "maps", f"single best map, {t0}", f"best of, {t0}",
-                       f"baseline, {t0}", f"identity, {t0}", f"plane mirror, {t0}",
-                       "its residual (sqrt(area))", f"single best, {t1}", f"baseline, {t1}",
-                       f"identity, {t1}", "best map (scale/symmetry/map)", "maps stage (s)",
-                       "stages after the distances (s)"], body), ""]
-        by_class: dict = {}
-        for r in feats:
-            by_class.setdefault(r["class"], []).append(r)
-        rows = []
-        for cls, rs in by_class.items():
-            ours = np.mean([r["ours"][t0]["single"] for r in rs])
-            base = [r["baseline"][t0]["single"] for r in rs if r["baseline"]]
-            exact = [r["mirror"][t0]["single"] for r in rs if r.get("mirror") and r["mirror_residual"] <= EXACT]
-            rows.append([cls, len(rs), f2(ours), f2(np.mean(base)) if base else "-",
-                         f2(np.mean(exact)) if len(exact) == len(rs) else "-",
-                         # (a tie is a tie: means of k/n shares differ in the last bit, 0.667 vs 0.667)
-                         ("yes" if ours >= np.mean(base) - 1e-9 else "no") if base else "-"])
-        out += [f"Per class, at {t0} (mean over the class's meshes); *ceiling*: the plane mirror's share where "
-                f"every mesh of the class is mirror symmetric vertex for vertex (residual <= {EXACT} sqrt(area)), "
-                "the most a mirror map can score against these feature points:", "",
-                table(["class", "meshes", "ours (single best map)", "baseline", "ceiling", "ours >= baseline"],
-                      rows), ""]
-        after = [r["t_after_distances"] for r in feats if r["points"] and r.get("t_after_distances")]
-        big = [r["t_after_distances"] for r in feats if r["mesh"].startswith(("tosca", "scape"))]
-        out += [f"- Ours >= the baseline in {sum(r[-1] == 'yes' for r in rows)} of {len(rows)} classes at {t0}; "
-                f"mean single best map {np.mean([r['ours'][t0]['single'] for r in feats]):.2f} against "
-                + (f"{np.mean([r['baseline'][t0]['single'] for r in feats if r['baseline']]):.2f}"
-                   if any(r["baseline"] for r in feats) else "-") + " for the baseline.",
-                "- Times: stage times here are as this section's runs went (the baseline in the same process, "
-                "the machine not always idle); the speed section is where the detector's are measured.",
-                f"- Stages after the distances (this run, 3,000 samples or one per vertex, maps included): "
-                f"{min(after):.1f}-{max(after):.1f} s; on the TOSCA and SCAPE meshes {min(big):.1f}-{max(big):.1f} s"
-                if after and big else "", ""]
+    out += feature_tables(res["features"], res["seed"], t0, t1)
     if res["kids"]:
         body = [[r["mesh"], r["maps"], "-" if "largest" not in r else "{}/{}/{}".format(*r["largest"]),
                  _pct(r.get("largest_mapped")), _pct(r.get("largest_error")), _pct(r.get("largest_median")),
