@@ -36,9 +36,12 @@ def test_result_structure(scene):
         for s in sc.symmetries:
             assert s.void == (s.coverage < 0.1 * len(sc.points))
     assert set(res.timings) >= {"distances", "voting", "ssm", "scm", "maps", "compact", "refine", "total"}
-    # the compaction's promises hold of the maps as found; the refinement (on by default) then moves
-    # images only: the same scales, domains and sources, each image within two radii of the found one
-    found = detect(scene, n_samples=300, rng=0, cache=False, map_refine_radius=0.0)
+    # the compaction's promises hold of the maps as found, the parts' own maps included (on by default in
+    # 2D, after the refinement: tests/test_own.py); the refinement (on by default) moves images only:
+    # the same scales, domains and sources, each image within two radii of the found one
+    _check_compact(detect(scene, n_samples=300, rng=0, cache=False, map_refine_radius=0.0))
+    res = detect(scene, n_samples=300, rng=0, cache=False, own_map_margin=0)
+    found = detect(scene, n_samples=300, rng=0, cache=False, map_refine_radius=0.0, own_map_margin=0)
     _check_compact(found)
     D = np.linalg.norm(res.samples.positions[:, None] - res.samples.positions[None], axis=2)  # <= geodesic
     radius = res.parameters["map_refine_radius"] * res.samples.spacing

@@ -228,6 +228,9 @@ PARAMETERS = (
     Parameter("redetect_max", 250, "compact", "detect again on each half of the largest symmetry's map that "
               "smaller symmetries hold under half of, on at most this many of its samples (spread by farthest "
               "point; what it finds is extended to the rest) (0: never)", check=COUNT_OR_ZERO),
+    Parameter("own_map_margin", AUTO, "compact", "each part's first map is searched again on the part's own "
+              "distances and replaced when the new one keeps them better, its mean distortion below this "
+              "times the old one's (0: off; auto: 0.85 in 2D, off in 3D)", check=NON_NEGATIVE),
     # the segmentation enhancement (Sec. 7)
     Parameter("enhance", True, "segmentation", "snap the whole shape's labels to a minima-rule "
               "over-segmentation (raw labels kept)", "--no-enhance",
@@ -258,9 +261,9 @@ DEFAULTS = {p.name: p.default for p in PARAMETERS}  # in the table's order (resu
 #: The values of the ``"auto"`` defaults, by kind of shape (docs/decisions.md, "Per kind").
 KIND_DEFAULTS = {
     "region2d": dict(p_e=PerSample(0.025), p_t=PerSample(4.0), alpha_sampling="signature", ssm_max_pairs=0,
-                     sigma_b_local=0.0, scale_min_share=0.0),
+                     sigma_b_local=0.0, scale_min_share=0.0, own_map_margin=0.85),
     "mesh": dict(p_e=PerSample(0.025), p_t=PerSample(3.0), alpha_sampling="sweep", ssm_max_pairs=2000,
-                 sigma_b_local=0.2, scale_min_share=0.05),
+                 sigma_b_local=0.2, scale_min_share=0.05, own_map_margin=0.0),
 }
 
 #: The paper's literal reading, for comparison: ``detect(shape, **PAPER)``
@@ -268,7 +271,7 @@ KIND_DEFAULTS = {
 PAPER = dict(DEFAULTS, tol=0.0, p_e=0.00003, p_t=0.001, alpha_sampling="uniform",
              fresh_alpha=False, beta_radius=None, as_map=False, sigma_b=0.2, ssm_affinity="local",
              ssm_max_pairs=0, sigma_b_local=0.0, scale_min_share=0.0, scm_sigma=0.01, scm_coverage=0.9,
-             symmetry_split_quality=0.0, symmetry_split_levels=1, compact=False)
+             symmetry_split_quality=0.0, symmetry_split_levels=1, compact=False, own_map_margin=0.0)
 
 #: The parameters the command line sets, each by its flag, in the order ``--help`` lists them (by stage).
 FLAG_PARAMETERS = ("eps_d", "p_e", "p_t", "alpha_sampling", "voting_scheme", "min_width", "tol",

@@ -205,6 +205,18 @@ def _voting(D, p, h, gen):
                 sweep=dict(spread=2.0 * h) if p["alpha_sampling"] == "sweep" else None, rng=gen)
 
 
+def part_voter(p, seed: int):
+    """Sec. 4 on a part's own distances, for the parts' own maps (``symmetries/own.py``): a callable
+    ``vote(DS, q, hs)``. Its draws come from a generator of its own, seeded with ``seed`` and 1 (step 4b's
+    stream, :func:`part_detector`, stays as it was)."""
+    gen = np.random.default_rng([seed, 1])
+
+    def vote(DS, q, hs):
+        return _voting(DS, q, hs, gen)
+
+    return vote
+
+
 def part_detector(D, positions, p, h, seed: int):
     """The compaction's detection on a part of the shape (its step 4b): a callable taking sorted sample
     indices P and returning the compact symmetries of the samples P alone, as (domain, maps, coverage)
@@ -277,7 +289,7 @@ def _detect_on_distances(shape, n, samples, dist, p, gen, timings, t0):
     raw = scales
     part_seed = int(gen.integers(2 ** 63))  # the last draw: the stages before are as without step 4b
     within = part_detector(D, positions, p, h, part_seed) if p["redetect_max"] else None
-    scales = reported_scales(D, raw, p, h=h, timings=timings, within=within)
+    scales = reported_scales(D, raw, p, h=h, timings=timings, within=within, vote=part_voter(p, part_seed))
     timings["total"] = time.perf_counter() - t0
     logger.info("detected %d scales", len(scales))
     return DetectionResult(shape=shape.describe(), samples=samples, diameter=float(dist.diameter),

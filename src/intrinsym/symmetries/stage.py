@@ -65,11 +65,13 @@ def with_maps(D, scale, p, L, h, known=None, nbr=None):
     return replace(scale, symmetries=tuple(syms))
 
 
-def reported_scales(D, raw, p, *, h: float, timings: dict | None = None, within=None) -> tuple:
+def reported_scales(D, raw, p, *, h: float, timings: dict | None = None, within=None, vote=None) -> tuple:
     """The scales a detection reports from its raw ones (Sec. 5-6 with maps): the compact result
-    (``compact``), each reported map refined (``map_refine_radius``), and the repeats the refined maps
-    show merged (the compaction's own test again). ``timings`` gains "compact" and "refine".
-    ``within``: the compaction's detection on a half (its step 4b; None: off)."""
+    (``compact``), each reported map refined (``map_refine_radius``), the repeats the refined maps
+    show merged (the compaction's own test again), and each part's first map searched again on the
+    part's own distances (``own_map_margin``, symmetries/own.py). ``timings`` gains "compact", "refine"
+    and "own". ``within``: the compaction's detection on a half (its step 4b; None: off); ``vote``:
+    Sec. 4 on a matrix, ``vote(DS, q, hs)``, for that last step (None: off)."""
     import time
 
     timings = {} if timings is None else timings
@@ -100,4 +102,15 @@ def reported_scales(D, raw, p, *, h: float, timings: dict | None = None, within=
             # refined maps can show two reported symmetries to be one isometry: the compaction's test again
             scales = merge_repeats(D, scales, h=h, repeat_iou=p["repeat_iou"])
         timings["refine"] = time.perf_counter() - t
+    if vote is not None and p["compact"] and p["self_maps"] and p["own_map_margin"] > 0:
+        from .own import own_maps
+        from .refine import rescored
+
+        # after the refinement, as measured (docs/decisions.md): the new maps are as voted and grown
+        t = time.perf_counter()
+        L = float(D.max())
+        scales = own_maps(D, scales, vote, p=p, h=h, margin=p["own_map_margin"],
+                          rescore=lambda f: rescored(D, f, f.target, eps=p["eps_d"], tol=p["tol"] * h, L=L,
+                                                     confidence_anchors=p["map_anchors"]))
+        timings["own"] = time.perf_counter() - t
     return scales
