@@ -260,13 +260,14 @@ def variants(shape, res, D=None, fragile=FRAGILE, factors=FACTORS) -> dict:
     D = _distances(shape, res) if D is None else D
     p = res.parameters
 
-    from intrinsym.pipeline import part_detector
+    from intrinsym.pipeline import part_detector, part_voter
 
-    def again(q):  # as the detector reports them: compacted (halves detected again), maps refined, repeats merged
+    def again(q):  # as the detector reports them: compacted (halves detected again), maps refined, repeats
+        # merged, the parts' own maps (2D)
         q = {**p, **q}
-        within = part_detector(D, np.asarray(res.samples.positions), q, res.samples.spacing,
-                               res.diagnostics["part_seed"])
-        return reported_scales(D, res.raw_scales, q, h=res.samples.spacing, within=within)
+        seed = res.diagnostics["part_seed"]
+        within = part_detector(D, np.asarray(res.samples.positions), q, res.samples.spacing, seed)
+        return reported_scales(D, res.raw_scales, q, h=res.samples.spacing, within=within, vote=part_voter(q, seed))
 
     same = again(p)  # the defaults again: the distances are the run's own
     assert [[s.samples.tolist() for s in sc.symmetries] for sc in same] == \
