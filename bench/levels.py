@@ -267,7 +267,7 @@ def variants(shape, res, D=None, fragile=FRAGILE, factors=FACTORS) -> dict:
         q = {**p, **q}
         seed = res.diagnostics["part_seed"]
         within = part_detector(D, np.asarray(res.samples.positions), q, res.samples.spacing, seed)
-        return reported_scales(D, res.raw_scales, q, h=res.samples.spacing, within=within, vote=part_voter(q, seed))
+        return reported_scales(D, res.raw_scales, q, h=res.samples.spacing, within=within, vote=part_voter(q, len(D), seed))
 
     same = again(p)  # the defaults again: the distances are the run's own
     assert [[s.samples.tolist() for s in sc.symmetries] for sc in same] == \

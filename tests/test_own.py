@@ -45,7 +45,7 @@ def _scales(D, dom, f):
 def _run(D, scales, margin=0.85, seed=0):
     p = resolve_parameters("region2d", n_samples=len(D))
     L = float(D.max())
-    return own_maps(D, scales, part_voter(p, seed), p=p, h=H, margin=margin,
+    return own_maps(D, scales, part_voter(p, len(D), seed), p=p, h=H, margin=margin,
                     rescore=lambda f: rescored(D, f, f.target, eps=p["eps_d"], tol=p["tol"] * H, L=L))
 
 

@@ -205,14 +205,21 @@ def _voting(D, p, h, gen):
                 sweep=dict(spread=2.0 * h) if p["alpha_sampling"] == "sweep" else None, rng=gen)
 
 
-def part_voter(p, seed: int):
+def _per_sample(p, n: int, m: int):
+    """``p`` for a part of ``m`` of the shape's ``n`` samples: ``p_e`` and ``p_t`` are shares of the n - 1
+    partners a sample has, scaled to keep the same pairs per sample."""
+    return dict(p, p_e=min(1.0, p["p_e"] * (n - 1) / (m - 1)), p_t=min(1.0, p["p_t"] * (n - 1) / (m - 1)))
+
+
+def part_voter(p, n: int, seed: int):
     """Sec. 4 on a part's own distances, for the parts' own maps (``symmetries/own.py``): a callable
-    ``vote(DS, q, hs)``. Its draws come from a generator of its own, seeded with ``seed`` and 1 (step 4b's
-    stream, :func:`part_detector`, stays as it was)."""
+    ``vote(DS, hs)`` on the distances ``DS`` of some of the shape's ``n`` samples, spaced ``hs``
+    (:func:`_per_sample`). Its draws come from a generator of its own, seeded with ``seed`` and 1 (step
+    4b's stream, :func:`part_detector`, stays as it was)."""
     gen = np.random.default_rng([seed, 1])
 
-    def vote(DS, q, hs):
-        return _voting(DS, q, hs, gen)
+    def vote(DS, hs):
+        return _voting(DS, _per_sample(p, n, len(DS)), hs, gen)
 
     return vote
 
@@ -234,7 +241,7 @@ def part_detector(D, positions, p, h, seed: int):
     """
     from dataclasses import replace
 
-    from .symmetries.maps import grown_map, neighbours, spread
+    from .symmetries.maps import fewer, grown_map, neighbours
 
     n = len(D)
     L = float(D.max())
@@ -244,13 +251,12 @@ def part_detector(D, positions, p, h, seed: int):
     def detect_part(P):
         P = np.asarray(P, np.int64)
         DP = np.ascontiguousarray(D[np.ix_(P, P)])
-        S = np.arange(len(P)) if len(P) <= most else np.sort(spread(DP, np.arange(len(P)), most))
+        S, hs = fewer(DP, most, h)
         m = len(S)
         if m < 3:
             return []
-        hs = h * float(np.sqrt(len(P) / m))
         DS = np.ascontiguousarray(DP[np.ix_(S, S)])
-        q = dict(p, p_e=min(1.0, p["p_e"] * (n - 1) / (m - 1)), p_t=min(1.0, p["p_t"] * (n - 1) / (m - 1)))
+        q = _per_sample(p, n, m)
         voting = _voting(DS, q, hs, part_gen)
         if len(voting.pairs) < 3:
             return []
@@ -289,7 +295,8 @@ def _detect_on_distances(shape, n, samples, dist, p, gen, timings, t0):
     raw = scales
     part_seed = int(gen.integers(2 ** 63))  # the last draw: the stages before are as without step 4b
     within = part_detector(D, positions, p, h, part_seed) if p["redetect_max"] else None
-    scales = reported_scales(D, raw, p, h=h, timings=timings, within=within, vote=part_voter(p, part_seed))
+    scales = reported_scales(D, raw, p, h=h, timings=timings, within=within,
+                             vote=part_voter(p, n, part_seed))
     timings["total"] = time.perf_counter() - t0
     logger.info("detected %d scales", len(scales))
     return DetectionResult(shape=shape.describe(), samples=samples, diameter=float(dist.diameter),

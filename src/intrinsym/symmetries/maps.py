@@ -171,6 +171,14 @@ class _Cores:
         self.rest = self.rest[~hit]
 
 
+def fewer(D: np.ndarray, most: int, h: float) -> tuple[np.ndarray, float]:
+    """The samples a part of ``len(D)`` samples is detected on: all, or ``most`` of them spread by farthest
+    point (sorted), and their spacing (``h`` scaled to the fewer samples)."""
+    m = len(D)
+    S = np.arange(m) if m <= most else np.sort(spread(D, np.arange(m), most))
+    return S, h * float(np.sqrt(m / len(S)))
+
+
 def spread(D: np.ndarray, points: np.ndarray, k: int) -> np.ndarray:
     """Up to ``k`` of ``points`` in farthest-point order over ``D`` (the first is ``points[0]``)."""
     points = np.asarray(points, np.int64)

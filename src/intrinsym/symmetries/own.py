@@ -31,7 +31,7 @@ from dataclasses import replace
 
 import numpy as np
 
-from .maps import grown_map, map_distortion, spread, symmetry_maps
+from .maps import fewer, grown_map, map_distortion, symmetry_maps
 
 __all__ = ["own_maps"]
 
@@ -53,8 +53,8 @@ def own_maps(D: np.ndarray, scales, vote, *, p: dict, h: float, margin: float, r
     hold (the new map's confident extent and the other maps'), its scale's points and labels follow,
     and a symmetry whose parent no longer holds it gets the smallest larger one that does.
 
-    ``vote(DS, q, hs)``: Sec. 4 on the matrix ``DS`` with parameters ``q`` and sample spacing ``hs``
-    (an object with ``pairs``); ``p``: the detection's parameters; ``rescore(f)``: ``f`` (on indices
+    ``vote(DS, hs)``: Sec. 4 on the matrix ``DS`` of some of the samples, spaced ``hs``, with ``p_e``
+    and ``p_t`` keeping their pairs per sample (an object with ``pairs``); ``p``: the detection's parameters; ``rescore(f)``: ``f`` (on indices
     into ``D``) with its confidence and scores measured on ``D``.
     """
     from .compact import _points_and_labels, consistent, extent
@@ -118,13 +118,10 @@ def _own_map(D, dom, old, vote, p, h, L, margin):
     if len(s0) < 2:
         return None
     DP = np.ascontiguousarray(D[np.ix_(dom, dom)])
-    S = np.arange(m) if m <= MAX_SAMPLES else np.sort(spread(DP, np.arange(m), MAX_SAMPLES))
+    S, hs = fewer(DP, MAX_SAMPLES, h)
     ms = len(S)
-    hs = h * float(np.sqrt(m / ms))
     DS = np.ascontiguousarray(DP[np.ix_(S, S)])
-    # p_e and p_t are shares of the n - 1 partners a sample has: the same pairs per sample on fewer
-    q = dict(p, p_e=min(1.0, p["p_e"] * (n - 1) / (ms - 1)), p_t=min(1.0, p["p_t"] * (n - 1) / (ms - 1)))
-    pairs = vote(DS, q, hs).pairs
+    pairs = vote(DS, hs).pairs
     if len(pairs) < 3:
         return None
     every = np.arange(ms)
@@ -136,7 +133,7 @@ def _own_map(D, dom, old, vote, p, h, L, margin):
     f = replace(found[0], source=S[found[0].source], target=S[found[0].target])
     if ms < m:
         f = grown_map(DP, f, np.arange(m), eps_d=p["eps_d"], tol=p["tol"] * hs, n_anchors=p["map_anchors"], L=L)
-    if len(f.source) < 2 or len(f.source) < MIN_SHARE * len(s0):
+    if len(f.source) < MIN_SHARE * len(s0):  # (len(s0) >= 2: at least 2)
         return None
     if map_distortion(DP, f.source, f.target, L)[0] >= margin * map_distortion(D, s0, t0, L)[0]:
         return None

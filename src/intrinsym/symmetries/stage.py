@@ -71,11 +71,12 @@ def reported_scales(D, raw, p, *, h: float, timings: dict | None = None, within=
     show merged (the compaction's own test again), and each part's first map searched again on the
     part's own distances (``own_map_margin``, symmetries/own.py). ``timings`` gains "compact", "refine"
     and "own". ``within``: the compaction's detection on a half (its step 4b; None: off); ``vote``:
-    Sec. 4 on a matrix, ``vote(DS, q, hs)``, for that last step (None: off)."""
+    Sec. 4 on a matrix, ``vote(DS, hs)``, for that last step (None: off)."""
     import time
 
     timings = {} if timings is None else timings
     scales = raw
+    L = float(D.max())
     if p["compact"]:
         from .compact import compact_scales
 
@@ -94,7 +95,7 @@ def reported_scales(D, raw, p, *, h: float, timings: dict | None = None, within=
         # the reported maps only: the compaction chose them on the maps as found (raw_scales keep those)
         t = time.perf_counter()
         scales = refine_scales(D, scales, radius=p["map_refine_radius"] * h, n_anchors=p["map_refine_anchors"],
-                               eps=p["eps_d"], tol=p["tol"] * h, L=float(D.max()), confidence_anchors=p["map_anchors"],
+                               eps=p["eps_d"], tol=p["tol"] * h, L=L, confidence_anchors=p["map_anchors"],
                                zoomout=p.get("map_zoomout", 0), h=h)
         if p["compact"]:
             from .compact import merge_repeats
@@ -108,7 +109,6 @@ def reported_scales(D, raw, p, *, h: float, timings: dict | None = None, within=
 
         # after the refinement, as measured (docs/decisions.md): the new maps are as voted and grown
         t = time.perf_counter()
-        L = float(D.max())
         scales = own_maps(D, scales, vote, p=p, h=h, margin=p["own_map_margin"],
                           rescore=lambda f: rescored(D, f, f.target, eps=p["eps_d"], tol=p["tol"] * h, L=L,
                                                      confidence_anchors=p["map_anchors"]))
