@@ -108,3 +108,34 @@ def test_the_step_runs_in_a_detection_and_can_be_turned_off():
     assert resolve_parameters("mesh", n_samples=3000)["own_map_margin"] == 0.0
     with pytest.raises(InputError, match="own_map_margin"):
         detect(shape, n_samples=200, rng=0, cache=False, own_map_margin=-1)
+
+
+def _rectangle_scene():
+    """A 4 x 3 rectangle of grid samples (the part: its mirrors x -> -x and y -> 3 - y and the half turn
+    are isometries) and the strip apart from it (the part holds under half)."""
+    part = np.array([(x, y) for y in np.arange(0.0, 3.0 + 1e-9, H) for x in np.arange(-2.0, 2.0 + 1e-9, H)])
+    rest = np.array([(x, y) for x in np.arange(6.0, 24.0 + 1e-9, H) for y in np.arange(0.0, 1.0 + 1e-9, H)])
+    X = np.r_[part, rest]
+    return np.linalg.norm(X[:, None] - X[None, :], axis=2), X, np.arange(len(part))
+
+
+def test_a_part_with_two_mirrors_reported_with_one_gets_the_other_too():
+    from intrinsym.symmetries.compact import consistent
+
+    D, X, dom = _rectangle_scene()
+    old = _as_map(D, dom, _nearest(X, dom, X[dom] * np.array([-1.0, 1.0])))
+    maps = _run(D, _scales(D, dom, old))[0].symmetries[0].maps
+    assert maps[0] is old  # exact: nothing keeps the distances better
+    flip, turn = np.c_[X[dom, 0], 3.0 - X[dom, 1]], np.c_[-X[dom, 0], 3.0 - X[dom, 1]]
+
+    def share(f, want):  # of the part's samples sent within one spacing of where ``want`` puts them
+        img = f.image(len(X))[dom]
+        return float(np.mean((img >= 0) & (np.linalg.norm(X[np.maximum(img, 0)] - want, axis=1) <= H + 1e-9)))
+
+    assert share(old, flip) < 0.2 and share(old, turn) < 0.2  # (the centre lines are fixed by two)
+    assert max(share(f, flip) for f in maps[1:]) >= 0.9
+    assert max(share(f, turn) for f in maps[1:]) >= 0.9
+    p = resolve_parameters("region2d", n_samples=len(D))
+    assert all(consistent(f, p["map_max_distortion"], p["map_max_involution"]) for f in maps[1:])
+    assert len(maps) <= p["max_maps"]
+

@@ -86,6 +86,17 @@ def test_a_first_run_compiles_ahead_and_says_so_in_one_line(tmp_path):
     assert _watch("region2d", env)["compiles"] == []
 
 
+def test_each_kernel_meets_one_kind_of_distance_matrix():
+    # a run hands its kernels the read-only matrix of the whole shape and the parts' own sub-matrices
+    # (maps.sub_distances): a writable one as well would compile and load every such kernel twice
+    for kind in KINDS:
+        seen = {}
+        for name, args, _ in kernels((kind,)):
+            key = (name, tuple(a.replace("True, aligned", "False, aligned") for a in args))
+            assert key not in seen, f"{name} compiled for a writable and a read-only array"
+            seen[key] = args
+
+
 def test_the_kernel_list_names_kernels_and_types_that_exist():
     import importlib
 

@@ -241,7 +241,7 @@ def part_detector(D, positions, p, h, seed: int):
     """
     from dataclasses import replace
 
-    from .symmetries.maps import fewer, grown_map, neighbours
+    from .symmetries.maps import fewer, grown_map, neighbours, sub_distances
 
     n = len(D)
     L = float(D.max())
@@ -250,12 +250,12 @@ def part_detector(D, positions, p, h, seed: int):
 
     def detect_part(P):
         P = np.asarray(P, np.int64)
-        DP = np.ascontiguousarray(D[np.ix_(P, P)])
+        DP = sub_distances(D, P)
         S, hs = fewer(DP, most, h)
         m = len(S)
         if m < 3:
             return []
-        DS = np.ascontiguousarray(DP[np.ix_(S, S)])
+        DS = sub_distances(DP, S)
         q = _per_sample(p, n, m)
         voting = _voting(DS, q, hs, part_gen)
         if len(voting.pairs) < 3:

@@ -179,6 +179,16 @@ def fewer(D: np.ndarray, most: int, h: float) -> tuple[np.ndarray, float]:
     return S, h * float(np.sqrt(m / len(S)))
 
 
+def sub_distances(D: np.ndarray, rows) -> np.ndarray:
+    """``D[rows][:, rows]``, C-contiguous and read-only like the detection's whole matrix
+    (:class:`~intrinsym.distances.DistanceMatrix`): a numba kernel met with a writable matrix as well would
+    be one more specialisation to compile and to load (15 of the 54 kernels of a 2D run were)."""
+    rows = np.asarray(rows, np.int64)
+    out = np.ascontiguousarray(D[np.ix_(rows, rows)])
+    out.setflags(write=False)
+    return out
+
+
 def spread(D: np.ndarray, points: np.ndarray, k: int) -> np.ndarray:
     """Up to ``k`` of ``points`` in farthest-point order over ``D`` (the first is ``points[0]``)."""
     points = np.asarray(points, np.int64)

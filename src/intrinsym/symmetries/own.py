@@ -18,8 +18,16 @@ symmetry's are (:func:`~.maps.symmetry_maps`, within the domain), and the first 
 consistent core's map, grown back to every sample of the domain when it was found on fewer. It
 replaces the symmetry's first map when it maps at least ``MIN_SHARE`` times as much of the domain, its
 mean distortion over the domain is below ``margin`` times the old map's there, and it passes the
-compaction's test of a near-isometry. The other maps and every other symmetry stay as they were; the
-domain keeps the samples where the maps hold.
+compaction's test of a near-isometry; the domain then keeps the samples where its maps hold.
+
+A part can have more than one symmetry of its own: a silhouette nearly as tall as wide has a
+near-isometric flip as well as its mirror, a strip its half turn, and the bell of MPEG-7 four maps
+within a tenth of a spacing of one another's distortion (docs/decisions.md, "The parts' further
+maps"). The one voting on the whole shape found first need not be the mirror a user means. So the
+domain's other maps are added after the symmetry's own (at most ``max_maps`` in all), each where it
+passes the near-isometry test, maps at least ``EXTRA_SHARE`` times as much of the domain as the first
+map, and does not repeat a kept map (makes under ``REPEAT`` of its rows as one of them does, the
+compaction's test of one map). Adding maps leaves the domain as it is.
 
 Everything here takes arrays (a distance matrix, index sets, and a ``vote`` callable: Sec. 4 on a
 matrix), so 2D regions, meshes and point clouds share it.
@@ -31,7 +39,7 @@ from dataclasses import replace
 
 import numpy as np
 
-from .maps import fewer, grown_map, map_distortion, symmetry_maps
+from .maps import fewer, grown_map, map_distortion, sub_distances, symmetry_maps
 
 __all__ = ["own_maps"]
 
@@ -43,11 +51,16 @@ MIN_PART = 20
 PART = 0.5
 #: the new map must map at least this many times the share of the domain the old one maps
 MIN_SHARE = 0.8
+#: a further map must map at least this many times the share of the domain the first one maps
+EXTRA_SHARE = 0.6
+#: a further map that makes this share of its rows as a kept one repeats it
+REPEAT = 0.5
 
 
 def own_maps(D: np.ndarray, scales, vote, *, p: dict, h: float, margin: float, rescore) -> tuple:
     """The scales with each part's first map replaced by the one found on the part's own distances, where
-    that keeps them better and is a near-isometry by the compaction's test (module text).
+    that keeps them better and is a near-isometry by the compaction's test, and the part's further
+    near-isometries added to its maps (module text).
 
     The compact result's promises hold after it: a replaced symmetry's domain is cut to where its maps
     hold (the new map's confident extent and the other maps'), its scale's points and labels follow,
@@ -57,7 +70,7 @@ def own_maps(D: np.ndarray, scales, vote, *, p: dict, h: float, margin: float, r
     and ``p_t`` keeping their pairs per sample (an object with ``pairs``); ``p``: the detection's parameters; ``rescore(f)``: ``f`` (on indices
     into ``D``) with its confidence and scores measured on ``D``.
     """
-    from .compact import _points_and_labels, consistent, extent
+    from .compact import _points_and_labels, consistent, explained, extent
 
     n = len(D)
     L = float(D.max())
@@ -66,13 +79,30 @@ def own_maps(D: np.ndarray, scales, vote, *, p: dict, h: float, margin: float, r
         syms, here = [], False
         for sym in sc.symmetries:
             if not sym.void and sym.maps and MIN_PART <= len(sym.samples) < PART * n:
-                new = _own_map(D, np.sort(np.asarray(sym.samples, np.int64)), sym.maps[0], vote, p, h, L, margin)
-                if new is not None:
-                    new = replace(rescore(new), reach=len(new.source) / n)
-                    maps = (new,) + tuple(sym.maps[1:])
+                dom0 = np.sort(np.asarray(sym.samples, np.int64))
+                if len(_within(dom0, n, sym.maps[0])[0]) < 2:  # the first map leaves the domain: left alone
+                    syms.append(sym)
+                    continue
+                found = [replace(rescore(f), reach=len(f.source) / n) for f in _own_candidates(D, dom0, vote, p, h, L)]
+                maps, rest = list(sym.maps), found
+                if found and _beats(D, dom0, found[0], maps[0], L, margin) \
+                        and consistent(found[0], p["map_max_distortion"], p["map_max_involution"]):
+                    maps[0], rest = found[0], found[1:]
+                s0 = len(_within(dom0, n, maps[0])[0])
+                for f in rest:  # the part's further maps (module text)
+                    if len(maps) >= p["max_maps"]:
+                        break
+                    if (consistent(f, p["map_max_distortion"], p["map_max_involution"])
+                            and len(f.source) >= EXTRA_SHARE * s0
+                            and explained(D, [m.image(n) for m in maps], f, h) < REPEAT):
+                        maps.append(f)
+                if maps[0] is not sym.maps[0]:  # the domain cut to where the maps hold
+                    maps = tuple(maps)
                     dom = sym.samples[np.isin(sym.samples, np.concatenate([extent(m) for m in maps]))]
-                    if consistent(new, p["map_max_distortion"], p["map_max_involution"]) and len(dom) >= MIN_PART:
+                    if len(dom) >= MIN_PART:
                         sym, here = replace(sym, samples=dom, maps=maps), True
+                elif len(maps) > len(sym.maps):  # maps added within the domain: it stays as it is
+                    sym = replace(sym, maps=tuple(maps))
             syms.append(sym)
         if here:
             points, labels = _points_and_labels([s.samples for s in syms])
@@ -111,30 +141,35 @@ def _within(dom: np.ndarray, n: int, f):
     return f.source[keep], f.target[keep]
 
 
-def _own_map(D, dom, old, vote, p, h, L, margin):
-    """The domain's own first map (indices into ``D``), or None where it does not beat ``old``."""
-    n, m = len(D), len(dom)
-    s0, t0 = _within(dom, n, old)
-    if len(s0) < 2:
-        return None
-    DP = np.ascontiguousarray(D[np.ix_(dom, dom)])
+def _own_candidates(D, dom, vote, p, h, L):
+    """The domain's own maps (indices into ``D``), best first, each grown to every sample of the domain
+    when found on fewer."""
+    m = len(dom)
+    DP = sub_distances(D, dom)
     S, hs = fewer(DP, MAX_SAMPLES, h)
     ms = len(S)
-    DS = np.ascontiguousarray(DP[np.ix_(S, S)])
+    DS = sub_distances(DP, S)
     pairs = vote(DS, hs).pairs
     if len(pairs) < 3:
-        return None
+        return []
     every = np.arange(ms)
     found = symmetry_maps(DS, pairs, every, every, eps_d=p["eps_d"], tol=p["tol"] * hs, h=hs, L=L,
                           agreement=p["map_agreement"], n_anchors=p["map_anchors"], max_maps=p["max_maps"],
                           min_coverage=p["map_min_coverage"], reach="domain")
-    if not found:
-        return None
-    f = replace(found[0], source=S[found[0].source], target=S[found[0].target])
-    if ms < m:
-        f = grown_map(DP, f, np.arange(m), eps_d=p["eps_d"], tol=p["tol"] * hs, n_anchors=p["map_anchors"], L=L)
-    if len(f.source) < MIN_SHARE * len(s0):  # (len(s0) >= 2: at least 2)
-        return None
-    if map_distortion(DP, f.source, f.target, L)[0] >= margin * map_distortion(D, s0, t0, L)[0]:
-        return None
-    return replace(f, source=dom[f.source], target=dom[f.target])
+    out = []
+    for f in found:
+        f = replace(f, source=S[f.source], target=S[f.target])
+        if ms < m:
+            f = grown_map(DP, f, np.arange(m), eps_d=p["eps_d"], tol=p["tol"] * hs, n_anchors=p["map_anchors"], L=L)
+        out.append(replace(f, source=dom[f.source], target=dom[f.target]))
+    return out
+
+
+def _beats(D, dom, f, old, L, margin) -> bool:
+    """Whether ``f`` maps at least MIN_SHARE times the domain ``old`` maps, with a mean distortion below
+    ``margin`` times old's there."""
+    n = len(D)
+    s0, t0 = _within(dom, n, old)
+    if len(s0) < 2 or len(f.source) < MIN_SHARE * len(s0):
+        return False
+    return map_distortion(D, f.source, f.target, L)[0] < margin * map_distortion(D, s0, t0, L)[0]

@@ -266,11 +266,12 @@ def symmetry_correspondence(D: np.ndarray, positions: np.ndarray, voting, scale_
     s_max = _finite_max(S)
     if translation_bound and s_max_samples > 0 and m > 2:
         from .._rng import as_generator
+        from .maps import sub_distances
 
         gen = as_generator(rng)
         far = gen.integers(m, size=(s_max_samples, 2))
         far = far[far[:, 0] != far[:, 1]]
-        far_b = far_translation_bounds(D[np.ix_(points, points)], positions[points], far)
+        far_b = far_translation_bounds(sub_distances(D, points), positions[points], far)
         if np.isfinite(far_b).any():
             s_max = max(s_max, float(far_b[np.isfinite(far_b)].max()))
     if s_max > 0:
