@@ -415,13 +415,18 @@ def dense_map(result, labels, selfmap, *, precise: bool = True, pocket: float = 
                   np.ascontiguousarray(image, np.int64), MIN_RING, MAX_STEPS, out)
         full = np.full(len(frame.of_output), -1, np.int64)
         full[frame.output] = np.where(out >= 0, frame.output[np.maximum(out, 0)], -1)
-        return np.where(full >= 0, full, _cell_map(result, labels, image))
+        # the rest by their nearest sample's image (elements of no sample, as a region's outside pixels: none)
+        rest = np.flatnonzero((full < 0) & (np.asarray(labels.nearest_sample) >= 0))
+        full[rest] = _cell_map(result, labels, image, rest)
+        return full
     return _cell_map(result, labels, image)
 
 
-def _cell_map(result, labels, image):
-    """Each element to the element of its nearest sample's image."""
+def _cell_map(result, labels, image, elements=None):
+    """Each element (of ``elements``; default: all) to the element of its nearest sample's image."""
     near = np.asarray(labels.nearest_sample, np.int64)
+    if elements is not None:
+        near = near[elements]
     to = np.where(near >= 0, image[np.maximum(near, 0)], -1)
     return np.where(to >= 0, _sample_elements(result, labels)[np.maximum(to, 0)], -1)
 
