@@ -24,6 +24,7 @@ from __future__ import annotations
 
 import logging
 import time
+from concurrent.futures import ThreadPoolExecutor
 from dataclasses import dataclass, replace
 from functools import cached_property, singledispatch
 
@@ -31,6 +32,7 @@ import numpy as np
 import scipy.sparse as sp
 from scipy.sparse.csgraph import dijkstra
 
+from .._threads import default_threads
 from ..errors import InputError
 from ..shapes import Mesh, Region2D
 
@@ -331,12 +333,15 @@ def shape_labels(shape, result, *, grid_step: float | None = None, radius: float
         near = source_nodes[:n_el]
         return np.where(near >= 0, near - n_el, -1)
 
-    nearest = on_elements(_nearest(graph, n_el + np.arange(n_s)))
-    labels = np.full((len(result.scales), n_el), NOT_IN_SCALE, np.int32)
     limit = radius * float(result.samples.spacing)
-    for k in range(len(result.scales)):
-        own = np.flatnonzero(per_sample[k] >= 0)
-        near = on_elements(_nearest(graph, n_el + own, limit))
+    jobs = [(n_el + np.arange(n_s), np.inf)] + [(n_el + np.flatnonzero(per_sample[k] >= 0), limit)
+                                                 for k in range(len(result.scales))]
+    # scipy's Dijkstra releases the GIL: one search a thread (each the same as alone)
+    with ThreadPoolExecutor(max_workers=min(default_threads(), len(jobs))) as pool:
+        found = [on_elements(f) for f in pool.map(lambda job: _nearest(graph, *job), jobs)]
+    nearest = found[0]
+    labels = np.full((len(result.scales), n_el), NOT_IN_SCALE, np.int32)
+    for k, near in enumerate(found[1:]):
         labels[k, near >= 0] = per_sample[k, near[near >= 0]]
     segments, enhanced = _enhance(shape, result, labels, el)
     grid = {} if el.grid is None else dict(grid_origin=el.grid[1], grid_step=el.grid[2], grid_shape=el.grid[3])
