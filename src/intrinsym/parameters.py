@@ -230,7 +230,8 @@ PARAMETERS = (
               "point; what it finds is extended to the rest) (0: never)", check=COUNT_OR_ZERO),
     Parameter("own_map_margin", AUTO, "compact", "each part's first map is searched again on the part's own "
               "distances and replaced when the new one keeps them better, its mean distortion below this "
-              "times the old one's (0: off; auto: 0.85 in 2D, off in 3D)", check=NON_NEGATIVE),
+              "times the old one's; the part's other near-isometries found there join its maps (0: off; "
+              "auto: 0.85 in 2D, off in 3D)", check=NON_NEGATIVE),
     # the segmentation enhancement (Sec. 7)
     Parameter("enhance", True, "segmentation", "snap the whole shape's labels to a minima-rule "
               "over-segmentation (raw labels kept)", "--no-enhance",
