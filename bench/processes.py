@@ -41,6 +41,19 @@ WARM_RUNS = 3
 BYTECODE = ("Every process runs without ``PYTHONDONTWRITEBYTECODE`` (which some sandboxes set): Python "
             "keeps the modules' bytecode on a user's machine.")
 GOALS = {"first demo": 20.0, "overhead": 0.7, "2D": 3.0, "3D": 20.0}
+#: steps of the speed reference's loop (:func:`_reference`)
+REFERENCE_STEPS = 3_000_000
+
+
+def _reference() -> float:
+    """Seconds of a fixed pure-Python loop, this process alone: the machine's speed beside the processes.
+    It varies by up to half from hour to hour here (half on 2026-12-25 between 05:45 and 07:30), so two
+    runs of this section compare by their figures' ratios to it, not by their seconds."""
+    t = time.perf_counter()
+    total = 0
+    for i in range(REFERENCE_STEPS):
+        total += i
+    return time.perf_counter() - t
 
 
 def _run(args, env) -> dict:
@@ -72,6 +85,7 @@ def run(ctx) -> dict:
     # 63 of intrinsym's modules from source in every process (0.14 s of a 2D run)
     env.pop("PYTHONDONTWRITEBYTECODE", None)
     small = ctx.pick([], ["-n", "200"])
+    reference = [_reference()]
     rows = []
     if not ctx.quick:  # compiling everything takes minutes: not in the quick check of this code
         progress("processes: demo, first run without the warmup")
@@ -111,7 +125,8 @@ def run(ctx) -> dict:
             progress(f"processes: every class, {name}")
             classes.append({"class": name, "file": first[name].name,
                             **_run(["detect", str(first[name]), "-n", "500", "--no-cache", "--largest-blob"], env)})
-    return {"rows": rows, "goals": GOALS, "classes": classes, "bytecode": True}
+    reference.append(_reference())
+    return {"rows": rows, "goals": GOALS, "classes": classes, "bytecode": True, "reference": reference}
 
 
 def render(res: dict, ctx, figures) -> str:
@@ -123,6 +138,10 @@ def render(res: dict, ctx, figures) -> str:
     out = [__doc__.split("\n\n", 1)[1].strip(), *([BYTECODE] if res.get("bytecode") else []), "",
            table(["process", "wall s", "warm runs s", "stages s", "rest s", "of it: enhancement s",
                   "of it: dense maps s", "error"], body, "lrrrrrrl"), ""]
+    if res.get("reference"):
+        a, b = res["reference"]
+        out.append(f"- The machine's speed in this run: a {REFERENCE_STEPS:,}-step Python loop took {a:.2f} s before the "
+                   f"processes and {b:.2f} s after them (compare two runs of this section by their ratios to it).")
     g = res["goals"]
     first = next((r for r in rows if r["kind"] == "first demo" and "wall" in r), None)
     serial_row = next((r for r in rows if r["kind"] == "first demo serial" and "wall" in r), None)
