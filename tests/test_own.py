@@ -138,4 +138,3 @@ def test_a_part_with_two_mirrors_reported_with_one_gets_the_other_too():
     p = resolve_parameters("region2d", n_samples=len(D))
     assert all(consistent(f, p["map_max_distortion"], p["map_max_involution"]) for f in maps[1:])
     assert len(maps) <= p["max_maps"]
-

@@ -67,8 +67,9 @@ def own_maps(D: np.ndarray, scales, vote, *, p: dict, h: float, margin: float, r
     and a symmetry whose parent no longer holds it gets the smallest larger one that does.
 
     ``vote(DS, hs)``: Sec. 4 on the matrix ``DS`` of some of the samples, spaced ``hs``, with ``p_e``
-    and ``p_t`` keeping their pairs per sample (an object with ``pairs``); ``p``: the detection's parameters; ``rescore(f)``: ``f`` (on indices
-    into ``D``) with its confidence and scores measured on ``D``.
+    and ``p_t`` keeping their pairs per sample (an object with ``pairs``); ``p``: the detection's
+    parameters; ``rescore(f)``: ``f`` (on indices into ``D``) with its confidence and scores measured
+    on ``D``.
     """
     from .compact import _points_and_labels, consistent, explained, extent
 
@@ -80,22 +81,26 @@ def own_maps(D: np.ndarray, scales, vote, *, p: dict, h: float, margin: float, r
         for sym in sc.symmetries:
             if not sym.void and sym.maps and MIN_PART <= len(sym.samples) < PART * n:
                 dom0 = np.sort(np.asarray(sym.samples, np.int64))
-                if len(_within(dom0, n, sym.maps[0])[0]) < 2:  # the first map leaves the domain: left alone
+                s0, t0 = _within(dom0, n, sym.maps[0])
+                if len(s0) < 2:  # the first map leaves the domain: left alone
                     syms.append(sym)
                     continue
-                found = [replace(rescore(f), reach=len(f.source) / n) for f in _own_candidates(D, dom0, vote, p, h, L)]
-                maps, rest = list(sym.maps), found
-                if found and _beats(D, dom0, found[0], maps[0], L, margin) \
+                found = [replace(rescore(f), reach=len(f.source) / n)
+                         for f in _own_candidates(D, dom0, vote, p, h, L)]
+                maps, rest, rows = list(sym.maps), found, len(s0)
+                if found and _beats(D, found[0], s0, t0, L, margin) \
                         and consistent(found[0], p["map_max_distortion"], p["map_max_involution"]):
-                    maps[0], rest = found[0], found[1:]
-                s0 = len(_within(dom0, n, maps[0])[0])
+                    # (a candidate's rows all lie in the domain)
+                    maps[0], rest, rows = found[0], found[1:], len(found[0].source)
+                images = [m.image(n) for m in maps]
                 for f in rest:  # the part's further maps (module text)
                     if len(maps) >= p["max_maps"]:
                         break
                     if (consistent(f, p["map_max_distortion"], p["map_max_involution"])
-                            and len(f.source) >= EXTRA_SHARE * s0
-                            and explained(D, [m.image(n) for m in maps], f, h) < REPEAT):
+                            and len(f.source) >= EXTRA_SHARE * rows
+                            and explained(D, images, f, h) < REPEAT):
                         maps.append(f)
+                        images.append(f.image(n))
                 if maps[0] is not sym.maps[0]:  # the domain cut to where the maps hold
                     maps = tuple(maps)
                     dom = sym.samples[np.isin(sym.samples, np.concatenate([extent(m) for m in maps]))]
@@ -165,11 +170,9 @@ def _own_candidates(D, dom, vote, p, h, L):
     return out
 
 
-def _beats(D, dom, f, old, L, margin) -> bool:
-    """Whether ``f`` maps at least MIN_SHARE times the domain ``old`` maps, with a mean distortion below
-    ``margin`` times old's there."""
-    n = len(D)
-    s0, t0 = _within(dom, n, old)
-    if len(s0) < 2 or len(f.source) < MIN_SHARE * len(s0):
+def _beats(D, f, s0, t0, L, margin) -> bool:
+    """Whether ``f`` maps at least MIN_SHARE times as many of the domain's samples as the old map's rows
+    ``s0 -> t0`` within it, with a mean distortion below ``margin`` times theirs."""
+    if len(f.source) < MIN_SHARE * len(s0):
         return False
     return map_distortion(D, f.source, f.target, L)[0] < margin * map_distortion(D, s0, t0, L)[0]
