@@ -95,3 +95,74 @@ def test_a_bad_refine_radius_is_an_input_error(radius):
 
     with pytest.raises(InputError, match="map_refine_radius must be 0 or a positive number"):
         resolve_parameters("mesh", map_refine_radius=radius)
+
+
+def _partial(D, mirror, keep):
+    """The mirror on the samples ``keep`` only, every row confident."""
+    src = np.flatnonzero(keep)
+    mean, p90 = map_distortion(D, src, mirror[src], float(D.max()))
+    return SelfMap(source=src, target=mirror[src], confidence=np.ones(len(src)), voted=np.ones(len(src), bool),
+                   distortion_mean=mean, distortion_p90=p90, involution_error=0.0, coverage=float(keep.mean()),
+                   reach=float(keep.mean()))
+
+
+def _with_tail(seed, half=150, tail=60, jitter=0.0):
+    """:func:`_mirrored`'s set with a strip on the right side only (x in [1.3, 2.5]), which no isometry of the
+    set mirrors; the mirror index of the strip's points is -1. ``jitter``: each point moved by up to that
+    much (the mirror then a near-isometry only)."""
+    rng = np.random.default_rng(seed)
+    right = np.c_[rng.uniform(0.05, 1.0, half), rng.uniform(0.0, 1.0, half) ** 2]
+    strip = np.c_[rng.uniform(1.3, 2.5, tail), rng.uniform(0.0, 1.0, tail)]
+    pts = np.r_[right, right * [-1.0, 1.0], strip]
+    pts = pts + rng.uniform(-jitter, jitter, pts.shape)
+    mirror = np.r_[np.arange(half, 2 * half), np.arange(half), np.full(tail, -1)]
+    return cdist(pts, pts), mirror, pts
+
+
+@pytest.mark.parametrize("seed", [0, 1, 2])
+def test_a_partial_mirror_grown_again_becomes_the_mirror_and_stops_where_the_isometry_ends(seed):
+    from intrinsym.symmetries.maps import neighbours
+    from intrinsym.symmetries.refine import regrown_map
+
+    D, mirror, pts = _with_tail(seed)
+    body = mirror >= 0
+    f = _partial(D, mirror, body & (pts[:, 1] < 0.1))  # the mirror on the bottom of the body only
+    g = regrown_map(D, f, np.flatnonzero(body), nbr=neighbours(D), eps=0.03, tol=0.0, L=float(D.max()))
+    assert f.reach < 0.35
+    mapped = np.zeros(len(D), bool)
+    mapped[g.source] = True
+    assert mapped[body].mean() >= 0.95, mapped[body].mean()  # grown over the whole body ...
+    assert not mapped[~body].any()  # ... and not onto the strip, which has no mirror image
+    assert (g.target == mirror[g.source]).mean() >= 0.99  # the exact mirror, found by distances alone
+    assert np.array_equal(g.target[np.isin(g.source, f.source)], f.target)  # the old rows as they were
+    assert g.coverage >= 0.95 and g.distortion_p90 < 1e-9
+    assert regrown_map(D, g, np.flatnonzero(body), nbr=neighbours(D), eps=0.03, tol=0.0, L=float(D.max())) is g
+
+
+def test_refine_scales_grows_again_only_maps_of_the_whole_that_stay_near_isometries():
+    from intrinsym.results import Scale, Symmetry
+
+    D, mirror, pts = _with_tail(3, jitter=0.004)
+    body = mirror >= 0
+    L = float(D.max())
+    spacing = np.median(np.sort(D, axis=1)[:, 1])
+
+    def reach(keep, domain, **kw):
+        f = _partial(D, mirror, keep)
+        sym = Symmetry(samples=np.flatnonzero(domain), void=False, coverage=10, maps=(f,))
+        scales = (Scale(scale=1.0, pair_indices=np.arange(1), pairs=np.zeros((1, 2), np.int64),
+                        points=np.zeros(0, np.int64), labels=np.zeros(0, np.int64), symmetries=(sym,)),)
+        g = refine_scales(D, scales, radius=2 * spacing, n_anchors=32, eps=0.03, tol=0.01, L=L,
+                          **kw)[0].symmetries[0].maps[0]
+        assert np.isin(f.source, g.source).all() and (D[g.target, mirror[g.source]] <= 2 * spacing).all()
+        return len(g.source) / len(D)
+
+    most, bottom = body & (pts[:, 1] < 0.6), body & (pts[:, 1] < 0.3)
+    assert bottom.mean() < 0.5 <= most.mean() < 0.9 * body.mean()
+    assert reach(most, body) == most.mean()  # off by default
+    on = dict(regrow=0.5, max_distortion=0.03, max_involution=0.03)
+    assert reach(most, body, **on) >= 0.95 * body.mean()  # a map of the whole: grown over the body
+    assert reach(most, bottom, **on) == most.mean()  # of a symmetry of under half the samples: not
+    assert reach(bottom, body, **on) == bottom.mean()  # a map of under half the samples: not
+    # a grown map that fails the near-isometry test is not kept: the map stays as refined
+    assert reach(most, body, **dict(on, max_distortion=1e-4)) == most.mean()

@@ -14,6 +14,16 @@ give each source x the sample y within ``radius`` of f(x) that minimises
 space of the samples, on the distance matrix alone, so 2D regions, meshes and point clouds share it.
 The domain and coverage of a map do not change (the same sources); its confidence, distortion and
 involution error are measured again.
+
+**Grown again** (``regrow``). A map of at least that share of the samples, of a symmetry whose domain
+holds at least that share too, is then grown along the
+shape once more, as the maps stage grows every map beyond its domain (``map_reach="shape"``;
+:mod:`.maps`, step 4: the same criterion, tolerance and confidence), but from its refined rows, with
+anchors spread over them: images a few h more precise carry the growth past where the first one
+stopped (a bent limb of a TOSCA pose, where the first anchors' distances were off by more than
+criterion (1) allows). The grown map is refined once more (anchors now spread over all its rows) and
+kept when it still passes the compaction's near-isometry test; otherwise the map stays as refined
+(docs/decisions.md, "Maps grown again after the refinement").
 """
 
 from __future__ import annotations
@@ -24,9 +34,15 @@ import numpy as np
 from numba import njit
 
 from .._threads import in_blocks
-from .maps import SelfMap, _agreement, involution_error, map_distortion, spread
+from .maps import SelfMap, _agreement, _Anchors, _grown, _self_map, involution_error, map_distortion, spread
 
-__all__ = ["refine_map", "refine_scales"]
+__all__ = ["refine_map", "refine_scales", "regrown_map"]
+
+#: The share of the anchors a grown row must satisfy criterion (1) with (the maps stage's own).
+MIN_CONFIDENCE = 0.5
+#: Maps of at least this share of the samples, of symmetries whose domain holds this share too, are grown
+#: again after their refinement (the whole shape's maps, docs/decisions.md).
+REGROW = 0.5
 
 # fastmath: the sum over anchors vectorises (each source's sum is still computed alike on any thread count)
 @njit(cache=True, nogil=True, fastmath=True)
@@ -108,14 +124,43 @@ def rescored(D: np.ndarray, f: SelfMap, target: np.ndarray, *, eps: float, tol: 
                    distortion_p90=p90, involution_error=involution_error(D, src, tgt, L))
 
 
+def regrown_map(D: np.ndarray, f: SelfMap, domain: np.ndarray, *, nbr: np.ndarray, eps: float, tol: float,
+                L: float, n_anchors: int = 32) -> SelfMap:
+    """``f`` grown along the whole shape from its own rows (anchors: ``n_anchors`` of them spread), each new
+    row kept with the confidence the maps stage asks (half the anchors); scored with ``domain`` as its
+    symmetry's samples (coverage). ``nbr``: :func:`~.maps.neighbours` of ``D``. ``f`` itself when
+    nothing is added."""
+    src, tgt = np.ascontiguousarray(f.source, np.int64), np.ascontiguousarray(f.target, np.int64)
+    if len(src) < 3:
+        return f
+    anchors = _Anchors(D, src, tgt, n_anchors, np.zeros(0, np.int64))
+    rows = _grown(D, (src, tgt, f.confidence, f.voted), anchors, np.ones(len(D), bool), nbr, eps, tol,
+                  MIN_CONFIDENCE, n_anchors)
+    if len(rows[0]) == len(src):
+        return f
+    in_dom = np.zeros(len(D), bool)
+    in_dom[np.asarray(domain, np.int64)] = True
+    return _self_map(D, *rows, in_dom, L)
+
+
 def refine_scales(D: np.ndarray, scales, *, radius: float, n_anchors: int, eps: float, tol: float, L: float,
-                  confidence_anchors: int = 32, zoomout: int = 0, h: float = 0.0):
+                  confidence_anchors: int = 32, zoomout: int = 0, h: float = 0.0, regrow: float = 0.0,
+                  max_distortion: float = np.inf, max_involution: float = np.inf):
     """The scales with every symmetry's maps refined (:func:`refine_map`); with ``zoomout`` > 0 the maps
     of the whole shape are also tried zoomed out to that many basis functions first
-    (:func:`~.zoomout.zoomed_map`; ``h``: the sample spacing, for the basis)."""
+    (:func:`~.zoomout.zoomed_map`; ``h``: the sample spacing, for the basis). With ``regrow`` > 0, each
+    refined map of at least that share of the samples, of a symmetry whose domain holds at least that
+    share too, is grown again (:func:`regrown_map`), refined again, and kept when it passes the near-isometry test at ``max_distortion`` / ``max_involution``
+    (:func:`~.compact.consistent`)."""
     if radius <= 0 or not any(sym.maps for sc in scales for sym in sc.symmetries):
         return tuple(scales)
+    from .compact import consistent
+    from .maps import neighbours
+
     nbr = candidates(D, radius)
+    grow_nbr = neighbours(D) if regrow > 0 and any(
+        min(len(sym.samples), len(f.source)) >= regrow * len(D) for sc in scales for sym in sc.symmetries
+        for f in sym.maps) else None
 
     def refine(f):
         return refine_map(D, f, radius=radius, nbr=nbr, n_anchors=n_anchors, eps=eps, tol=tol, L=L,
@@ -128,16 +173,24 @@ def refine_scales(D: np.ndarray, scales, *, radius: float, n_anchors: int, eps: 
         if any(len(f.source) >= MIN_SHARE * len(D) for sc in scales for sym in sc.symmetries for f in sym.maps):
             basis = heat_basis(D, zoomout, WIDTH * h)
 
-    def one(f):
+    def one(f, domain):
         if basis is None:
-            return refine(f)
-        return zoomed_map(D, f, refine(f), basis, refine, k1=zoomout, L=L,
-                          rescore=lambda m: rescored(D, m, m.target, eps=eps, tol=tol, L=L,
-                                                     confidence_anchors=confidence_anchors))
+            g = refine(f)
+        else:
+            g = zoomed_map(D, f, refine(f), basis, refine, k1=zoomout, L=L,
+                           rescore=lambda m: rescored(D, m, m.target, eps=eps, tol=tol, L=L,
+                                                      confidence_anchors=confidence_anchors))
+        if grow_nbr is None or min(len(domain), len(g.source)) < regrow * len(D):
+            return g
+        grown = regrown_map(D, g, domain, nbr=grow_nbr, eps=eps, tol=tol, L=L, n_anchors=confidence_anchors)
+        if grown is g:
+            return g
+        grown = refine(grown)
+        return grown if consistent(grown, max_distortion, max_involution) else g
 
     out = []
     for sc in scales:
-        syms = tuple(replace(sym, maps=tuple(one(f) for f in sym.maps)) if sym.maps else sym
+        syms = tuple(replace(sym, maps=tuple(one(f, sym.samples) for f in sym.maps)) if sym.maps else sym
                      for sym in sc.symmetries)
         out.append(replace(sc, symmetries=syms))
     return tuple(out)

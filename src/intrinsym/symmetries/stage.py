@@ -90,13 +90,15 @@ def reported_scales(D, raw, p, *, h: float, timings: dict | None = None, within=
             logger.warning("no symmetry has a consistent map: the compact result is empty (raw_scales has %d "
                            "scales; compact=False reports them)", len(raw))
     if p["self_maps"] and p["map_refine_radius"] > 0:
-        from .refine import refine_scales
+        from .refine import REGROW, refine_scales
 
         # the reported maps only: the compaction chose them on the maps as found (raw_scales keep those)
         t = time.perf_counter()
         scales = refine_scales(D, scales, radius=p["map_refine_radius"] * h, n_anchors=p["map_refine_anchors"],
                                eps=p["eps_d"], tol=p["tol"] * h, L=L, confidence_anchors=p["map_anchors"],
-                               zoomout=p.get("map_zoomout", 0), h=h)
+                               zoomout=p.get("map_zoomout", 0), h=h,
+                               regrow=REGROW if p["map_reach"] == "shape" else 0.0,
+                               max_distortion=p["map_max_distortion"], max_involution=p["map_max_involution"])
         if p["compact"]:
             from .compact import merge_repeats
 
