@@ -490,12 +490,10 @@ def _share(rows, key):
 #: directions, of the same runs: seed 1, 3,000 samples, enhanced labels): (date, the automatic captions'
 #: digest then, captions). A figure whose result has changed since shows only its automatic captions.
 LOOKED = {
-    "levels_family.png": ("2026-12-24", "ebc6eef730", [
+    "levels_family.png": ("2026-12-25", "19ba4e5f5a", [
         "0: the scene's mirror: the three hearts, their stems and the bar (all 500 samples)",
         "1: each heart's own mirror, one colour a heart, each with a stretch of the bar below it: the right "
-        "one (172 samples, blue), the left (165, orange), the middle (139, green); the two pieces on the "
-        "bar and the right heart's lobe of before (68 and 57 samples) are gone (a map's still rows counted "
-        "on its own domain)",
+        "one (172 samples, blue), the left (165, orange), the middle (137, green)",
     ]),
     "levels_ballet.png": ("2026-12-24", "be675125c3", [
         "0: the outer dancers and the base (379 samples): the scene's mirror swapping them; the middle "
@@ -508,15 +506,15 @@ LOOKED = {
         "with its head, torso and other arm as a nested symmetry of 72, red); the four pieces of leg and "
         "base of before are gone",
     ]),
-    "levels_michael0.png": ("2026-12-24", "f1947a8e2b", [
-        "0: limb maps, each arm and lower leg a colour (five symmetries, 442-1,146 samples), the torso bare; "
-        "the torso-and-legs piece of before (2,304) is gone: the body's mirror again, merged into scale 2",
+    "levels_michael0.png": ("2026-12-25", "6bbbef5a5f", [
+        "0: limb maps, each arm and lower leg a colour (five symmetries, 442-1,146 samples), the torso bare",
         "1: head, the torso's sides, each arm and leg a colour, the middle of the torso bare: limb-to-limb "
-        "maps (eight); the 2,340-sample one of before (the body's mirror again) is gone",
+        "maps (eight)",
         "2: the whole body (2,949), and nested in it the torso with the head (1,654) and an arm and leg (880)",
-        "3: the whole body but a hand and a foot (2,422): a body-wide map",
-        "4: the whole body but a hand (2,627)",
-        "5: the body without one arm and one leg (1,276): one-sided",
+        "3: the whole body but a hand (2,627)",
+        "4: the body without one arm and one leg (1,276): one-sided",
+        "the whole body but a hand and a foot (2,422) of before is gone: its map, grown again after the "
+        "refinement, repeats scale 2's whole body and is merged into it",
     ]),
     "levels_cat0.png": ("2026-12-24", "5b9e0fec9e", [
         "0: head, shoulders, a paw and the tail in patches (1,009 samples): limb maps",
@@ -526,13 +524,14 @@ LOOKED = {
         "4: the body without the head and the tail's tip (2,470): the body's mirror",
         "5: the tail (268)",
     ]),
-    "levels_121.png": ("2026-12-24", "79239012a4", [
+    "levels_121.png": ("2026-12-25", "5b4ff9741a", [
         "0: single arms and pairs of arms, seven symmetries, the head bare: arm-to-arm maps",
         "1: arm-to-arm maps (the eight arms' rotations and reflections), each arm a colour",
-        "2: a dozen symmetries over arms and a patchy head",
+        "2: eleven symmetries over arms and a patchy head (one of 2,124 samples of before is gone, merged "
+        "as a repeat once the maps were grown again)",
         "3: the whole octopus, arms and head: the global symmetry, and a bit of arm apart",
         "4: the whole octopus and inside it two symmetries over the arms and the head (2,400 and 2,075 "
-        "samples; the second was 1,276, the arms' ring)",
+        "samples)",
     ]),
     "levels_centaur0.png": ("2026-12-24", "1e9a104049", [
         "0: a patchwork of limb maps: arms, head, the horse's legs, each a colour; torso and back in patches",
