@@ -37,12 +37,17 @@ def test_result_structure(scene):
             assert s.void == (s.coverage < 0.1 * len(sc.points))
     assert set(res.timings) >= {"distances", "voting", "ssm", "scm", "maps", "compact", "refine", "total"}
     # the compaction's promises hold of the maps as found, the parts' own maps included (on by default in
-    # 2D, after the refinement: tests/test_own.py); the refinement (on by default) moves images only:
-    # the same scales, domains and sources, each image within two radii of the found one
+    # 2D, after the refinement: tests/test_own.py); the refinement (on by default) moves images: the same
+    # scales, domains and sources, each image within two radii of the found one; a map of the whole shape
+    # may also grow (symmetries/refine.py, REGROW): every found row kept, within four radii (refined twice),
+    # and the grown map still a near-isometry
     _check_compact(detect(scene, n_samples=300, rng=0, cache=False, map_refine_radius=0.0))
     res = detect(scene, n_samples=300, rng=0, cache=False, own_map_margin=0)
     found = detect(scene, n_samples=300, rng=0, cache=False, map_refine_radius=0.0, own_map_margin=0)
     _check_compact(found)
+    from intrinsym.symmetries.compact import consistent
+    from intrinsym.symmetries.refine import REGROW
+
     D = np.linalg.norm(res.samples.positions[:, None] - res.samples.positions[None], axis=2)  # <= geodesic
     radius = res.parameters["map_refine_radius"] * res.samples.spacing
     assert len(res.scales) == len(found.scales)
@@ -52,9 +57,16 @@ def test_result_structure(scene):
         for s, t in zip(a.symmetries, b.symmetries):
             np.testing.assert_array_equal(s.samples, t.samples)
             for f, g in zip(s.maps, t.maps, strict=True):
-                np.testing.assert_array_equal(f.source, g.source)
-                assert (D[f.target, g.target] <= 2 * radius + 1e-9).all()  # two rounds, each within it
-                moved += int((f.target != g.target).sum())
+                common = np.isin(f.source, g.source)
+                assert common.sum() == len(g.source)
+                grew = len(f.source) > len(g.source)
+                if grew:
+                    assert min(len(s.samples), len(g.source)) >= REGROW * n
+                    assert consistent(f, res.parameters["map_max_distortion"], res.parameters["map_max_involution"])
+                at = np.searchsorted(g.source, f.source[common])
+                # two rounds, each within the radius (twice that when grown: refined again)
+                assert (D[f.target[common], g.target[at]] <= (4 if grew else 2) * radius + 1e-9).all()
+                moved += int((f.target[common] != g.target[at]).sum())
     assert moved > 0
 
 
