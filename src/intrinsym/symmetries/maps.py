@@ -71,6 +71,10 @@ from numba import njit
 from ..voting.criterion import _consistency, _greedy_matching, _passes, _peel
 
 
+#: The share of a map's anchors a correspondence must satisfy criterion (1) with to be kept (steps 2 and 4).
+MIN_CONFIDENCE = 0.5
+
+
 @dataclass(frozen=True, eq=False)
 class SelfMap:
     """One partial self-map of a symmetry: sample ``source[k]`` goes to sample ``target[k]``.
@@ -384,7 +388,7 @@ def involution_error(D: np.ndarray, source: np.ndarray, target: np.ndarray, L: f
 
 def symmetry_maps(D: np.ndarray, pairs: np.ndarray, domain: np.ndarray, candidates: np.ndarray, *, eps_d: float,
                   tol: float, h: float, L: float | None = None, agreement: float = 0.9, n_anchors: int = 32,
-                  max_maps: int = 4, min_coverage: float = 0.2, min_confidence: float = 0.5,
+                  max_maps: int = 4, min_coverage: float = 0.2, min_confidence: float = MIN_CONFIDENCE,
                   n_probe: int = 200, reach: str = "shape", known: list | None = None,
                   nbr: np.ndarray | None = None) -> tuple[SelfMap, ...]:
     """The self-maps of one symmetry (see the module's text), best first.
@@ -579,7 +583,7 @@ def _grown(D, rows, anchors, allowed, nbr, eps, tol, min_confidence, n_anchors=3
 
 
 def grown_map(D: np.ndarray, f: SelfMap, allowed: np.ndarray, *, eps_d: float, tol: float, n_anchors: int = 32,
-              min_confidence: float = 0.5, nbr: np.ndarray | None = None, L: float | None = None) -> SelfMap:
+              min_confidence: float = MIN_CONFIDENCE, nbr: np.ndarray | None = None, L: float | None = None) -> SelfMap:
     """``f``, a map found on fewer samples (a detection on a spread subset of them), grown along the shape
     over the ``allowed`` samples as a map is beyond its domain (step 4 of the module's text), scored with
     ``allowed`` as its domain (its distortion in units of ``L``, default ``D.max()``).

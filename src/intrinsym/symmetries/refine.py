@@ -34,12 +34,11 @@ import numpy as np
 from numba import njit
 
 from .._threads import in_blocks
-from .maps import SelfMap, _agreement, _Anchors, _grown, _self_map, involution_error, map_distortion, spread
+from .maps import (MIN_CONFIDENCE, SelfMap, _agreement, _Anchors, _grown, _self_map, involution_error,
+                   map_distortion, spread)
 
 __all__ = ["refine_map", "refine_scales", "regrown_map"]
 
-#: The share of the anchors a grown row must satisfy criterion (1) with (the maps stage's own).
-MIN_CONFIDENCE = 0.5
 #: Maps of at least this share of the samples, of symmetries whose domain holds this share too, are grown
 #: again after their refinement (the whole shape's maps, docs/decisions.md).
 REGROW = 0.5
@@ -150,17 +149,19 @@ def refine_scales(D: np.ndarray, scales, *, radius: float, n_anchors: int, eps: 
     of the whole shape are also tried zoomed out to that many basis functions first
     (:func:`~.zoomout.zoomed_map`; ``h``: the sample spacing, for the basis). With ``regrow`` > 0, each
     refined map of at least that share of the samples, of a symmetry whose domain holds at least that
-    share too, is grown again (:func:`regrown_map`), refined again, and kept when it passes the near-isometry test at ``max_distortion`` / ``max_involution``
-    (:func:`~.compact.consistent`)."""
+    share too, is grown again (:func:`regrown_map`), refined again, and kept when it passes the
+    near-isometry test at ``max_distortion`` / ``max_involution`` (:func:`~.compact.consistent`)."""
     if radius <= 0 or not any(sym.maps for sc in scales for sym in sc.symmetries):
         return tuple(scales)
     from .compact import consistent
     from .maps import neighbours
 
+    def of_the_whole(f, domain):
+        return regrow > 0 and min(len(domain), len(f.source)) >= regrow * len(D)
+
     nbr = candidates(D, radius)
-    grow_nbr = neighbours(D) if regrow > 0 and any(
-        min(len(sym.samples), len(f.source)) >= regrow * len(D) for sc in scales for sym in sc.symmetries
-        for f in sym.maps) else None
+    grow_nbr = neighbours(D) if any(of_the_whole(f, sym.samples) for sc in scales for sym in sc.symmetries
+                                    for f in sym.maps) else None
 
     def refine(f):
         return refine_map(D, f, radius=radius, nbr=nbr, n_anchors=n_anchors, eps=eps, tol=tol, L=L,
@@ -180,7 +181,7 @@ def refine_scales(D: np.ndarray, scales, *, radius: float, n_anchors: int, eps: 
             g = zoomed_map(D, f, refine(f), basis, refine, k1=zoomout, L=L,
                            rescore=lambda m: rescored(D, m, m.target, eps=eps, tol=tol, L=L,
                                                       confidence_anchors=confidence_anchors))
-        if grow_nbr is None or min(len(domain), len(g.source)) < regrow * len(D):
+        if grow_nbr is None or not of_the_whole(g, domain):
             return g
         grown = regrown_map(D, g, domain, nbr=grow_nbr, eps=eps, tol=tol, L=L, n_anchors=confidence_anchors)
         if grown is g:
