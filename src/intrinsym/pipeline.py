@@ -20,8 +20,9 @@ from .symmetries.stage import reported_scales, scm_of_scale, symmetries_of_scale
 
 __all__ = ["AUTO", "DEFAULTS", "KIND_DEFAULTS", "PAPER", "Parameters", "PerSample", "detect", "resolve_parameters"]
 
-def scales_and_symmetries(D, positions, voting, p, gen, timings, h):
-    """Sec. 5 and 6 on arrays: profiles, SSM, scale clusters, then an SCM per scale; each symmetry's maps."""
+def scales_and_symmetries(D, positions, voting, p, gen, timings, h, nbr=None):
+    """Sec. 5 and 6 on arrays: profiles, SSM, scale clusters, then an SCM per scale; each symmetry's maps
+    (``nbr``: :func:`~intrinsym.symmetries.maps.neighbours` of ``D`` when the caller has it)."""
     from .symmetries import set_deviations
 
     L = float(D.max())
@@ -68,7 +69,7 @@ def scales_and_symmetries(D, positions, voting, p, gen, timings, h):
         from .symmetries.maps import neighbours
 
         known = []  # maps extended beyond their domains so far: an isometry found again is extended once
-        nbr = neighbours(D) if p["map_reach"] == "shape" else None
+        nbr = (neighbours(D) if nbr is None else nbr) if p["map_reach"] == "shape" else None
         scales = [with_maps(D, sc, p, L, h, known, nbr) for sc in scales]
         timings["maps"] = time.perf_counter() - t
     return profiles, scale_labels, tuple(scales)
@@ -290,13 +291,21 @@ def _detect_on_distances(shape, n, samples, dist, p, gen, timings, t0):
     if len(voting.pairs) < 3:
         raise InputError(f"voting found {len(voting.pairs)} symmetric pairs; nothing to cluster "
                          "(the shape may have no partial symmetry at these tolerances)")
+    from .symmetries.maps import neighbours
+
     positions = np.asarray(samples.positions)
-    profiles, scale_labels, scales = scales_and_symmetries(D, positions, voting, p, gen, timings, h=h)
+    t = time.perf_counter()
+    # one neighbour table for the maps' growth (the maps stage) and their regrowth after the refinement
+    nbr = neighbours(D) if p["self_maps"] and p["map_reach"] == "shape" else None
+    t = time.perf_counter() - t
+    profiles, scale_labels, scales = scales_and_symmetries(D, positions, voting, p, gen, timings, h=h, nbr=nbr)
+    if nbr is not None:
+        timings["maps"] += t
     raw = scales
     part_seed = int(gen.integers(2 ** 63))  # the last draw: the stages before are as without step 4b
     within = part_detector(D, positions, p, h, part_seed) if p["redetect_max"] else None
     scales = reported_scales(D, raw, p, h=h, timings=timings, within=within,
-                             vote=part_voter(p, n, part_seed))
+                             vote=part_voter(p, n, part_seed), nbr=nbr)
     timings["total"] = time.perf_counter() - t0
     logger.info("detected %d scales", len(scales))
     return DetectionResult(shape=shape.describe(), samples=samples, diameter=float(dist.diameter),

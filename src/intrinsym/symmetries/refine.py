@@ -144,13 +144,14 @@ def regrown_map(D: np.ndarray, f: SelfMap, domain: np.ndarray, *, nbr: np.ndarra
 
 def refine_scales(D: np.ndarray, scales, *, radius: float, n_anchors: int, eps: float, tol: float, L: float,
                   confidence_anchors: int = 32, zoomout: int = 0, h: float = 0.0, regrow: float = 0.0,
-                  max_distortion: float = np.inf, max_involution: float = np.inf):
+                  max_distortion: float = np.inf, max_involution: float = np.inf, grow_nbr=None):
     """The scales with every symmetry's maps refined (:func:`refine_map`); with ``zoomout`` > 0 the maps
     of the whole shape are also tried zoomed out to that many basis functions first
     (:func:`~.zoomout.zoomed_map`; ``h``: the sample spacing, for the basis). With ``regrow`` > 0, each
     refined map of at least that share of the samples, of a symmetry whose domain holds at least that
     share too, is grown again (:func:`regrown_map`), refined again, and kept when it passes the
-    near-isometry test at ``max_distortion`` / ``max_involution`` (:func:`~.compact.consistent`)."""
+    near-isometry test at ``max_distortion`` / ``max_involution`` (:func:`~.compact.consistent`);
+    ``grow_nbr``: :func:`~.maps.neighbours` of ``D`` for that growth (None: computed when needed)."""
     if radius <= 0 or not any(sym.maps for sc in scales for sym in sc.symmetries):
         return tuple(scales)
     from .compact import consistent
@@ -160,8 +161,10 @@ def refine_scales(D: np.ndarray, scales, *, radius: float, n_anchors: int, eps: 
         return regrow > 0 and min(len(domain), len(f.source)) >= regrow * len(D)
 
     nbr = candidates(D, radius)
-    grow_nbr = neighbours(D) if any(of_the_whole(f, sym.samples) for sc in scales for sym in sc.symmetries
-                                    for f in sym.maps) else None
+    if not any(of_the_whole(f, sym.samples) for sc in scales for sym in sc.symmetries for f in sym.maps):
+        grow_nbr = None
+    elif grow_nbr is None:
+        grow_nbr = neighbours(D)
 
     def refine(f):
         return refine_map(D, f, radius=radius, nbr=nbr, n_anchors=n_anchors, eps=eps, tol=tol, L=L,

@@ -65,13 +65,15 @@ def with_maps(D, scale, p, L, h, known=None, nbr=None):
     return replace(scale, symmetries=tuple(syms))
 
 
-def reported_scales(D, raw, p, *, h: float, timings: dict | None = None, within=None, vote=None) -> tuple:
+def reported_scales(D, raw, p, *, h: float, timings: dict | None = None, within=None, vote=None,
+                    nbr=None) -> tuple:
     """The scales a detection reports from its raw ones (Sec. 5-6 with maps): the compact result
     (``compact``), each reported map refined (``map_refine_radius``), the repeats the refined maps
     show merged (the compaction's own test again), and each part's first map searched again on the
     part's own distances (``own_map_margin``, symmetries/own.py). ``timings`` gains "compact", "refine"
     and "own". ``within``: the compaction's detection on a half (its step 4b; None: off); ``vote``:
-    Sec. 4 on a matrix, ``vote(DS, hs)``, for that last step (None: off)."""
+    Sec. 4 on a matrix, ``vote(DS, hs)``, for that last step (None: off); ``nbr``: the maps stage's
+    :func:`~.maps.neighbours` of ``D``, for the regrowth (None: computed when needed)."""
     import time
 
     timings = {} if timings is None else timings
@@ -98,7 +100,8 @@ def reported_scales(D, raw, p, *, h: float, timings: dict | None = None, within=
                                eps=p["eps_d"], tol=p["tol"] * h, L=L, confidence_anchors=p["map_anchors"],
                                zoomout=p.get("map_zoomout", 0), h=h,
                                regrow=REGROW if p["map_reach"] == "shape" else 0.0,
-                               max_distortion=p["map_max_distortion"], max_involution=p["map_max_involution"])
+                               max_distortion=p["map_max_distortion"], max_involution=p["map_max_involution"],
+                               grow_nbr=nbr)
         if p["compact"]:
             from .compact import merge_repeats
 
