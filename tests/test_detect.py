@@ -57,6 +57,7 @@ def test_result_structure(scene):
         for s, t in zip(a.symmetries, b.symmetries):
             np.testing.assert_array_equal(s.samples, t.samples)
             for f, g in zip(s.maps, t.maps, strict=True):
+                assert (np.diff(g.source) > 0).all()  # sorted sources: the searchsorted below relies on it
                 common = np.isin(f.source, g.source)
                 assert common.sum() == len(g.source)
                 grew = len(f.source) > len(g.source)

@@ -95,10 +95,10 @@ from dataclasses import replace
 import numpy as np
 
 from ..results import Scale, Symmetry
-from .maps import made_share
+from .maps import MIN_CONFIDENCE, made_share
 
 #: a map's row counts (in its extent, width and agreement) at this confidence, the maps' own threshold
-CONFIDENT = 0.5
+CONFIDENT = MIN_CONFIDENCE
 #: samples this many spacings apart are neighbours when a domain is split into the parts its maps keep apart
 LINK = 2.0
 #: a row that moves a sample at most this many spacings holds it still; a map whose median row does is
